@@ -1,0 +1,342 @@
+//! The autopilot inner loop (paper section III): acceleration setpoint to thrust and attitude,
+//! and the PD attitude controller.
+//!
+//! `u_f` is the desired acceleration of the vehicle in the world (NED) frame, gravity included
+//! (hover is `u_f = 0`). With `u* = −m Rz(ψ_d)ᵀ (u_f − g e3)`: thrust `T = ‖u*‖`,
+//! `φ_d = asin(−u*_2 / T)`, `θ_d = atan2(u*_1, u*_3)`.
+//!
+//! The attitude loop is `Γ = I (Kp e + Kd ė)` on ZYX Euler angles with `e = E_d − E`. The
+//! derivative term uses `ė = −Ė` (the reference is held between outer-loop updates, so its
+//! derivative would only be a train of spikes at the outer-loop rate).
+//!
+//! Gains are set as a natural frequency and damping ratio per axis (`Kp = ω²`, `Kd = 2ζω`), so
+//! the attitude loop's speed can be compared directly with the outer loop's poles. The default
+//! roll/pitch loop, ω = 25 rad/s, is more than five times faster than the fastest horizontal pole
+//! of the landing law with its default gains at the cut-off height (≈ 4.4 rad/s at d = 0.4 m),
+//! and slow enough that the rotor lag (τ ≤ 25 ms) leaves it well damped: the third-order loop
+//! `τs³ + s² + 2ζωs + ω²` is stable while `τ < 2ζ/ω` = 72 ms.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::error::{check_range, VehicleError};
+use crate::frames::{wrap_angle_rad, EulerZyx};
+use crate::params::QuadrotorParams;
+use crate::STANDARD_GRAVITY_MPS2;
+
+/// PD gains of one attitude axis, as a second-order response.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeGains {
+    /// Natural frequency ω of the closed attitude loop (rad/s): `Kp = ω²`.
+    pub natural_frequency_radps: f64,
+    /// Damping ratio ζ: `Kd = 2ζω`.
+    pub damping_ratio: f64,
+}
+
+impl AttitudeGains {
+    /// `Kp` (1/s²).
+    pub fn kp(&self) -> f64 {
+        self.natural_frequency_radps * self.natural_frequency_radps
+    }
+    /// `Kd` (1/s).
+    pub fn kd(&self) -> f64 {
+        2.0 * self.damping_ratio * self.natural_frequency_radps
+    }
+}
+
+/// Limits and gains of the inner loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutopilotParams {
+    /// Largest tilt of the thrust axis from vertical (rad).
+    pub max_tilt_rad: f64,
+    /// Lowest collective thrust commanded, as a fraction of the vehicle's maximum. Keeps the
+    /// rotors spinning (and attitude controllable) when the outer loop asks for a free fall.
+    pub min_thrust_fraction: f64,
+    /// Highest collective thrust commanded, as a fraction of the vehicle's maximum. The rest is
+    /// headroom the mixer needs for attitude torques.
+    pub max_thrust_fraction: f64,
+    /// Roll and pitch loop.
+    pub roll_pitch: AttitudeGains,
+    /// Yaw loop.
+    pub yaw: AttitudeGains,
+}
+
+impl Default for AutopilotParams {
+    fn default() -> Self {
+        Self {
+            // PX4's MPC_TILTMAX_AIR default is 45°; landing manoeuvres need much less, and a
+            // smaller limit keeps the target in a downward camera's view.
+            max_tilt_rad: 35f64.to_radians(),
+            min_thrust_fraction: 0.05,
+            max_thrust_fraction: 0.9,
+            // See the module docs for why 25 rad/s.
+            roll_pitch: AttitudeGains { natural_frequency_radps: 25.0, damping_ratio: 0.9 },
+            // Yaw is held, not manoeuvred; the drag-torque yaw authority is small.
+            yaw: AttitudeGains { natural_frequency_radps: 6.0, damping_ratio: 1.0 },
+        }
+    }
+}
+
+impl AutopilotParams {
+    /// Checks ranges; names follow the scenario keys.
+    pub fn validate(&self) -> Result<(), VehicleError> {
+        check_range("autopilot.max_tilt_deg", self.max_tilt_rad.to_degrees(), 1.0, 80.0, "[1, 80] degrees")?;
+        check_range("autopilot.min_thrust_fraction", self.min_thrust_fraction, 0.0, 0.5, "[0, 0.5]")?;
+        check_range("autopilot.max_thrust_fraction", self.max_thrust_fraction, 0.5, 1.0, "[0.5, 1]")?;
+        for (name, value) in [
+            ("autopilot.roll_pitch_natural_frequency_radps", self.roll_pitch.natural_frequency_radps),
+            ("autopilot.yaw_natural_frequency_radps", self.yaw.natural_frequency_radps),
+        ] {
+            check_range(name, value, 0.1, 200.0, "[0.1, 200] rad/s")?;
+        }
+        for (name, value) in [
+            ("autopilot.roll_pitch_damping_ratio", self.roll_pitch.damping_ratio),
+            ("autopilot.yaw_damping_ratio", self.yaw.damping_ratio),
+        ] {
+            check_range(name, value, 0.05, 5.0, "[0.05, 5]")?;
+        }
+        Ok(())
+    }
+}
+
+/// Collective thrust and attitude reference handed to the attitude loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeThrustSetpoint {
+    /// Collective thrust (N).
+    pub thrust_n: f64,
+    /// Attitude reference.
+    pub attitude: EulerZyx,
+}
+
+/// The inner loop of a given vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Autopilot {
+    params: AutopilotParams,
+    mass_kg: f64,
+    inertia_diag_kgm2: Vector3<f64>,
+    min_thrust_n: f64,
+    max_thrust_n: f64,
+    kp: Vector3<f64>,
+    kd: Vector3<f64>,
+}
+
+impl Autopilot {
+    /// The inner loop for `vehicle` with `params`.
+    pub fn new(params: AutopilotParams, vehicle: &QuadrotorParams) -> Result<Self, VehicleError> {
+        params.validate()?;
+        vehicle.validate()?;
+        let max_collective = vehicle.max_collective_thrust_n();
+        Ok(Self {
+            params,
+            mass_kg: vehicle.mass_kg,
+            inertia_diag_kgm2: vehicle.inertia_diag_kgm2,
+            min_thrust_n: params.min_thrust_fraction * max_collective,
+            max_thrust_n: params.max_thrust_fraction * max_collective,
+            kp: Vector3::new(params.roll_pitch.kp(), params.roll_pitch.kp(), params.yaw.kp()),
+            kd: Vector3::new(params.roll_pitch.kd(), params.roll_pitch.kd(), params.yaw.kd()),
+        })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &AutopilotParams {
+        &self.params
+    }
+
+    /// Thrust and attitude for the world-frame acceleration setpoint `u_f` (gravity included)
+    /// at heading `yaw_rad`, within the tilt and thrust limits.
+    ///
+    /// Limits keep the vertical component first: the horizontal part of `u*` is shortened until
+    /// the tilt and thrust limits hold, so the descent the landing law asks for is honoured
+    /// before its lateral manoeuvre.
+    pub fn setpoint_from_acceleration(
+        &self,
+        acceleration_in_world_mps2: &Vector3<f64>,
+        yaw_rad: f64,
+    ) -> AttitudeThrustSetpoint {
+        let (sin_yaw, cos_yaw) = yaw_rad.sin_cos();
+        let a = acceleration_in_world_mps2 - Vector3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2);
+        // u* = −m Rz(ψ)ᵀ a.
+        let mut u1 = -self.mass_kg * (cos_yaw * a.x + sin_yaw * a.y);
+        let mut u2 = -self.mass_kg * (-sin_yaw * a.x + cos_yaw * a.y);
+        let u3 = (-self.mass_kg * a.z).clamp(self.min_thrust_n, self.max_thrust_n);
+        let horizontal = u1.hypot(u2);
+        let max_horizontal = (u3 * self.params.max_tilt_rad.tan())
+            .min((self.max_thrust_n * self.max_thrust_n - u3 * u3).max(0.0).sqrt());
+        if horizontal > max_horizontal {
+            let scale = max_horizontal / horizontal;
+            u1 *= scale;
+            u2 *= scale;
+        }
+        let thrust_n = (u1 * u1 + u2 * u2 + u3 * u3).sqrt();
+        AttitudeThrustSetpoint {
+            thrust_n,
+            attitude: EulerZyx {
+                roll_rad: (-u2 / thrust_n).clamp(-1.0, 1.0).asin(),
+                pitch_rad: u1.atan2(u3),
+                yaw_rad,
+            },
+        }
+    }
+
+    /// Body torque `Γ = I (Kp e + Kd ė)` that drives `world_from_body` toward the setpoint.
+    pub fn torque_command(
+        &self,
+        setpoint: &AttitudeThrustSetpoint,
+        world_from_body: &UnitQuaternion<f64>,
+        angular_velocity_in_body_radps: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let (euler, euler_rates) = zyx_euler_with_rates(world_from_body, angular_velocity_in_body_radps);
+        let reference = &setpoint.attitude;
+        let error = Vector3::new(
+            reference.roll_rad - euler.roll_rad,
+            reference.pitch_rad - euler.pitch_rad,
+            wrap_angle_rad(reference.yaw_rad - euler.yaw_rad),
+        );
+        let command = self.kp.component_mul(&error) - self.kd.component_mul(&euler_rates);
+        self.inertia_diag_kgm2.component_mul(&command)
+    }
+}
+
+/// Inverse of [`Autopilot::setpoint_from_acceleration`] without limits:
+/// `u_f = g e3 − (T/m) R e3` for `R = Rz(ψ) Ry(θ) Rx(φ)`.
+pub fn acceleration_from_setpoint(mass_kg: f64, setpoint: &AttitudeThrustSetpoint) -> Vector3<f64> {
+    let body_z_in_world = setpoint.attitude.world_from_body() * Vector3::z();
+    Vector3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2) - body_z_in_world * (setpoint.thrust_n / mass_kg)
+}
+
+/// ZYX angles and their rates from the quaternion, with the trigonometric terms of `Q(E)` read
+/// off the rotation matrix instead of recomputed (this runs at the inner-loop rate).
+fn zyx_euler_with_rates(
+    world_from_body: &UnitQuaternion<f64>,
+    angular_velocity_in_body_radps: &Vector3<f64>,
+) -> (EulerZyx, Vector3<f64>) {
+    let (w, x, y, z) = (world_from_body.w, world_from_body.i, world_from_body.j, world_from_body.k);
+    let r00 = 1.0 - 2.0 * (y * y + z * z);
+    let r10 = 2.0 * (x * y + w * z);
+    let r20 = 2.0 * (x * z - w * y);
+    let r21 = 2.0 * (y * z + w * x);
+    let r22 = 1.0 - 2.0 * (x * x + y * y);
+    let euler = EulerZyx {
+        roll_rad: r21.atan2(r22),
+        pitch_rad: (-r20).clamp(-1.0, 1.0).asin(),
+        yaw_rad: r10.atan2(r00),
+    };
+    // cos θ ≥ 0 for θ in [−π/2, π/2]; R21 = cos θ sin φ, R22 = cos θ cos φ, R20 = −sin θ.
+    let cos_pitch = r21.hypot(r22).max(1e-9);
+    let (sin_roll, cos_roll) = (r21 / cos_pitch, r22 / cos_pitch);
+    let tan_pitch = -r20 / cos_pitch;
+    let (p, q, r) = (
+        angular_velocity_in_body_radps.x,
+        angular_velocity_in_body_radps.y,
+        angular_velocity_in_body_radps.z,
+    );
+    let rates = Vector3::new(
+        p + (q * sin_roll + r * cos_roll) * tan_pitch,
+        q * cos_roll - r * sin_roll,
+        (q * sin_roll + r * cos_roll) / cos_pitch,
+    );
+    (euler, rates)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::{euler_rates_zyx, zyx_euler};
+    use crate::quadrotor::Quadrotor;
+    use crate::rigid_body::{BodyWrench, RigidBodyState};
+    use approx::assert_relative_eq;
+    use proptest::prelude::*;
+
+    fn autopilot() -> Autopilot {
+        Autopilot::new(AutopilotParams::default(), &QuadrotorParams::default()).unwrap()
+    }
+
+    proptest! {
+        #[test]
+        fn acceleration_to_setpoint_to_acceleration_is_exact(
+            ax in -3.0f64..3.0, ay in -3.0f64..3.0, az in -3.0f64..3.0, yaw in -3.1f64..3.1,
+        ) {
+            let ap = autopilot();
+            let u_f = Vector3::new(ax, ay, az);
+            let setpoint = ap.setpoint_from_acceleration(&u_f, yaw);
+            let back = acceleration_from_setpoint(QuadrotorParams::default().mass_kg, &setpoint);
+            prop_assert!((back - u_f).norm() < 1e-9, "u_f {u_f:?} back {back:?}");
+        }
+
+        #[test]
+        fn setpoints_respect_the_tilt_and_thrust_limits(
+            ax in -50.0f64..50.0, ay in -50.0f64..50.0, az in -50.0f64..50.0, yaw in -3.1f64..3.1,
+        ) {
+            let ap = autopilot();
+            let vehicle = QuadrotorParams::default();
+            let setpoint = ap.setpoint_from_acceleration(&Vector3::new(ax, ay, az), yaw);
+            let body_z = setpoint.attitude.world_from_body() * Vector3::z();
+            let tilt = body_z.z.clamp(-1.0, 1.0).acos();
+            prop_assert!(tilt <= ap.params().max_tilt_rad + 1e-9, "tilt {tilt}");
+            prop_assert!(setpoint.thrust_n <= 0.9 * vehicle.max_collective_thrust_n() + 1e-9);
+            prop_assert!(setpoint.thrust_n >= 0.05 * vehicle.max_collective_thrust_n() - 1e-9);
+        }
+    }
+
+    #[test]
+    fn hover_needs_weight_and_level_attitude() {
+        let setpoint = autopilot().setpoint_from_acceleration(&Vector3::zeros(), 0.7);
+        assert_relative_eq!(setpoint.thrust_n, QuadrotorParams::default().weight_n(), epsilon = 1e-12);
+        assert_relative_eq!(setpoint.attitude.roll_rad, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(setpoint.attitude.pitch_rad, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(setpoint.attitude.yaw_rad, 0.7, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn accelerating_north_pitches_nose_down() {
+        let setpoint = autopilot().setpoint_from_acceleration(&Vector3::new(1.0, 0.0, 0.0), 0.0);
+        assert!(setpoint.attitude.pitch_rad < 0.0);
+        let setpoint = autopilot().setpoint_from_acceleration(&Vector3::new(0.0, 1.0, 0.0), 0.0);
+        assert!(setpoint.attitude.roll_rad > 0.0, "accelerating east rolls right");
+    }
+
+    #[test]
+    fn fused_euler_rates_match_the_reference_functions() {
+        let euler = EulerZyx { roll_rad: -0.4, pitch_rad: 0.6, yaw_rad: -2.0 };
+        let omega = Vector3::new(0.3, -1.2, 0.8);
+        let (fused, rates) = zyx_euler_with_rates(&euler.world_from_body(), &omega);
+        let reference = zyx_euler(&euler.world_from_body());
+        assert_relative_eq!(fused.roll_rad, reference.roll_rad, epsilon = 1e-12);
+        assert_relative_eq!(fused.pitch_rad, reference.pitch_rad, epsilon = 1e-12);
+        assert_relative_eq!(fused.yaw_rad, reference.yaw_rad, epsilon = 1e-12);
+        assert_relative_eq!(rates, euler_rates_zyx(&reference, &omega), epsilon = 1e-12);
+    }
+
+    /// The attitude loop with the rotor model tracks a 10° roll step like the second-order
+    /// response its gains describe: fast and well damped.
+    #[test]
+    fn roll_step_response_with_rotor_lag_is_fast_and_well_damped() {
+        let vehicle = QuadrotorParams::default();
+        let ap = autopilot();
+        let mut quad =
+            Quadrotor::new(vehicle.clone(), RigidBodyState::at_rest(Vector3::new(0.0, 0.0, -50.0)), 1e-3)
+                .unwrap();
+        let step = 10f64.to_radians();
+        let setpoint = AttitudeThrustSetpoint {
+            thrust_n: vehicle.weight_n() / step.cos(),
+            attitude: EulerZyx { roll_rad: step, pitch_rad: 0.0, yaw_rad: 0.0 },
+        };
+        let mut peak: f64 = 0.0;
+        let mut settled_at = None;
+        for k in 0..1000 {
+            let state = *quad.state();
+            let torque = ap.torque_command(&setpoint, &state.world_from_body, &state.angular_velocity_in_body_radps);
+            quad.step_with_wrench_command(&BodyWrench { thrust_n: setpoint.thrust_n, torque_in_body_nm: torque }, &Vector3::zeros());
+            let roll = zyx_euler(&quad.state().world_from_body).roll_rad;
+            peak = peak.max(roll);
+            if (roll - step).abs() > 0.02 * step {
+                settled_at = None;
+            } else if settled_at.is_none() {
+                settled_at = Some(k as f64 * 1e-3);
+            }
+        }
+        let overshoot = peak / step - 1.0;
+        let settled_at = settled_at.unwrap();
+        assert!(overshoot < 0.15, "overshoot {overshoot}");
+        assert!(settled_at < 0.4, "2 % settling time {settled_at} s");
+    }
+}

@@ -1,0 +1,261 @@
+//! The quadrotor: rigid body plus rotors, stepped at a fixed rate.
+//!
+//! Each rotor's speed follows its command with a first-order lag, `ω̇ = (ω_c − ω)/τ`, with
+//! separate spin-up and spin-down time constants. The command is held over a step, so the lag
+//! has a closed-form solution; the wrench is evaluated from it exactly at the three instants RK4
+//! needs, and the whole model keeps fourth-order accuracy at the cost of no extra state.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::error::{check_range, VehicleError};
+use crate::mixer::{Mixer, MixerOutput};
+use crate::params::QuadrotorParams;
+use crate::rigid_body::{rk4_step, BodyWrench, RigidBodyState};
+
+/// How commands reach the rigid body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Actuation {
+    /// Four rotors with speed lag and limits, driven through the [`Mixer`].
+    #[default]
+    Rotors,
+    /// The paper's idealisation `F = F_d`: the commanded attitude and thrust are applied at once
+    /// and exactly, so the force on the body equals the force asked for.
+    IdealForce,
+}
+
+/// `exp(−h/τ)` for the half and full step, spin-up and spin-down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LagDecay {
+    half_up: f64,
+    full_up: f64,
+    half_down: f64,
+    full_down: f64,
+}
+
+/// A quadrotor integrated with a fixed step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quadrotor {
+    params: QuadrotorParams,
+    mixer: Mixer,
+    body: RigidBodyState,
+    rotor_speeds_radps: [f64; 4],
+    step_s: f64,
+    decay: LagDecay,
+}
+
+impl Quadrotor {
+    /// A quadrotor in state `body`, with rotors spinning at hover speed, stepped every `step_s`.
+    pub fn new(params: QuadrotorParams, body: RigidBodyState, step_s: f64) -> Result<Self, VehicleError> {
+        params.validate()?;
+        check_range("step_s", step_s, 1e-6, 0.1, "[1e-6, 0.1] s")?;
+        let mixer = Mixer::new(&params)?;
+        let rotor = &params.rotor;
+        let decay = LagDecay {
+            half_up: (-0.5 * step_s / rotor.time_constant_up_s).exp(),
+            full_up: (-step_s / rotor.time_constant_up_s).exp(),
+            half_down: (-0.5 * step_s / rotor.time_constant_down_s).exp(),
+            full_down: (-step_s / rotor.time_constant_down_s).exp(),
+        };
+        let mut quadrotor = Self { params, mixer, body, rotor_speeds_radps: [0.0; 4], step_s, decay };
+        quadrotor.rotor_speeds_radps = [quadrotor.speed_for_thrust(quadrotor.params.weight_n() / 4.0); 4];
+        Ok(quadrotor)
+    }
+
+    /// The vehicle's parameters.
+    pub fn params(&self) -> &QuadrotorParams {
+        &self.params
+    }
+
+    /// The mixer built from the parameters.
+    pub fn mixer(&self) -> &Mixer {
+        &self.mixer
+    }
+
+    /// Current rigid-body state.
+    pub fn state(&self) -> &RigidBodyState {
+        &self.body
+    }
+
+    /// Integration step (s).
+    pub fn step_s(&self) -> f64 {
+        self.step_s
+    }
+
+    /// Current rotor speeds (rad/s).
+    pub fn rotor_speeds_radps(&self) -> [f64; 4] {
+        self.rotor_speeds_radps
+    }
+
+    /// Current rotor thrusts (N).
+    pub fn rotor_thrusts_n(&self) -> [f64; 4] {
+        self.rotor_speeds_radps.map(|w| self.params.rotor.thrust_coefficient_n_per_radps2 * w * w)
+    }
+
+    /// The wrench the rotors produce right now.
+    pub fn current_wrench(&self) -> BodyWrench {
+        self.mixer.wrench_from_rotor_thrusts(&self.rotor_thrusts_n())
+    }
+
+    fn speed_for_thrust(&self, thrust_n: f64) -> f64 {
+        (thrust_n.max(0.0) / self.params.rotor.thrust_coefficient_n_per_radps2)
+            .sqrt()
+            .min(self.params.rotor.max_speed_radps)
+    }
+
+    /// Mixes `command` into rotor thrusts and advances one step with the rotor model.
+    pub fn step_with_wrench_command(
+        &mut self,
+        command: &BodyWrench,
+        disturbance_force_in_world_n: &Vector3<f64>,
+    ) -> MixerOutput {
+        let mixed = self.mixer.mix(command);
+        self.step_with_rotor_thrust_commands(&mixed.rotor_thrusts_n, disturbance_force_in_world_n);
+        mixed
+    }
+
+    /// Advances one step with each rotor chasing its commanded thrust through the speed lag.
+    pub fn step_with_rotor_thrust_commands(
+        &mut self,
+        rotor_thrust_commands_n: &[f64; 4],
+        disturbance_force_in_world_n: &Vector3<f64>,
+    ) {
+        let k_f = self.params.rotor.thrust_coefficient_n_per_radps2;
+        let mut half = [0.0; 4];
+        let mut full = [0.0; 4];
+        for i in 0..4 {
+            let command = self.speed_for_thrust(rotor_thrust_commands_n[i]);
+            let now = self.rotor_speeds_radps[i];
+            // The lag is monotone over a step, so one time constant applies to the whole step.
+            let (decay_half, decay_full) = if command > now {
+                (self.decay.half_up, self.decay.full_up)
+            } else {
+                (self.decay.half_down, self.decay.full_down)
+            };
+            half[i] = command + (now - command) * decay_half;
+            full[i] = command + (now - command) * decay_full;
+        }
+        let thrusts = |speeds: &[f64; 4]| speeds.map(|w| k_f * w * w);
+        let wrenches = [
+            self.current_wrench(),
+            self.mixer.wrench_from_rotor_thrusts(&thrusts(&half)),
+            self.mixer.wrench_from_rotor_thrusts(&thrusts(&full)),
+        ];
+        self.body = rk4_step(
+            &self.body,
+            self.params.mass_kg,
+            &self.params.inertia_diag_kgm2,
+            self.step_s,
+            &wrenches,
+            disturbance_force_in_world_n,
+        );
+        self.rotor_speeds_radps = full;
+    }
+
+    /// Advances one step with ideal actuation: the attitude is set to `world_from_body`, the
+    /// angular velocity to zero, and `thrust_n` acts exactly over the step (the paper's `F = F_d`).
+    pub fn step_ideal_force(
+        &mut self,
+        world_from_body: &UnitQuaternion<f64>,
+        thrust_n: f64,
+        disturbance_force_in_world_n: &Vector3<f64>,
+    ) {
+        self.body.world_from_body = *world_from_body;
+        self.body.angular_velocity_in_body_radps = Vector3::zeros();
+        let wrench = BodyWrench { thrust_n, torque_in_body_nm: Vector3::zeros() };
+        self.body = rk4_step(
+            &self.body,
+            self.params.mass_kg,
+            &self.params.inertia_diag_kgm2,
+            self.step_s,
+            &[wrench; 3],
+            disturbance_force_in_world_n,
+        );
+        // Keep the rotor state consistent for telemetry: the thrust shared evenly.
+        self.rotor_speeds_radps = [self.speed_for_thrust(thrust_n / 4.0); 4];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn hovering() -> Quadrotor {
+        Quadrotor::new(
+            QuadrotorParams::default(),
+            RigidBodyState::at_rest(Vector3::new(0.0, 0.0, -10.0)),
+            1e-3,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn hover_equilibrium_holds_with_the_rotor_model() {
+        let mut quad = hovering();
+        let hover = quad.params().weight_n() / 4.0;
+        for _ in 0..10_000 {
+            quad.step_with_rotor_thrust_commands(&[hover; 4], &Vector3::zeros());
+        }
+        let state = quad.state();
+        assert_relative_eq!(state.position_in_world_m, Vector3::new(0.0, 0.0, -10.0), epsilon = 1e-9);
+        assert_relative_eq!(state.velocity_in_world_mps.norm(), 0.0, epsilon = 1e-9);
+        assert_relative_eq!(state.angular_velocity_in_body_radps.norm(), 0.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn rotor_speed_follows_a_first_order_lag() {
+        let mut quad = hovering();
+        let start = quad.rotor_speeds_radps()[0];
+        let max_speed = quad.params().rotor.max_speed_radps;
+        let tau_up = quad.params().rotor.time_constant_up_s;
+        let big = 1e3;
+        // About one spin-up time constant later the speed has covered 1 − 1/e of the way.
+        let steps = (tau_up / quad.step_s()).round() as usize;
+        for _ in 0..steps {
+            quad.step_with_rotor_thrust_commands(&[big; 4], &Vector3::zeros());
+        }
+        let elapsed = steps as f64 * quad.step_s();
+        let expected = max_speed + (start - max_speed) * (-elapsed / tau_up).exp();
+        assert_relative_eq!(quad.rotor_speeds_radps()[0], expected, epsilon = 1e-6);
+        // Spin-down uses the slower time constant.
+        let top = quad.rotor_speeds_radps()[0];
+        let tau_down = quad.params().rotor.time_constant_down_s;
+        let steps = (tau_down / quad.step_s()).round() as usize;
+        for _ in 0..steps {
+            quad.step_with_rotor_thrust_commands(&[0.0; 4], &Vector3::zeros());
+        }
+        let elapsed = steps as f64 * quad.step_s();
+        assert_relative_eq!(quad.rotor_speeds_radps()[0], top * (-elapsed / tau_down).exp(), epsilon = 1e-6);
+    }
+
+    #[test]
+    fn free_fall_with_rotors_off_matches_gravity_once_the_rotors_stop() {
+        let mut quad = hovering();
+        // Ideal actuation with zero thrust: exact free fall from rest.
+        for _ in 0..2000 {
+            quad.step_ideal_force(&UnitQuaternion::identity(), 0.0, &Vector3::zeros());
+        }
+        let g = crate::STANDARD_GRAVITY_MPS2;
+        assert_relative_eq!(quad.state().position_in_world_m.z, -10.0 + 0.5 * g * 4.0, epsilon = 1e-9);
+        assert_relative_eq!(quad.state().velocity_in_world_mps.z, 2.0 * g, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn disturbance_force_accelerates_the_body() {
+        let mut quad = hovering();
+        let force = Vector3::new(1.5, -3.0, 0.0);
+        let weight = quad.params().weight_n();
+        for _ in 0..1000 {
+            quad.step_ideal_force(&UnitQuaternion::identity(), weight, &force);
+        }
+        let expected_velocity = force / quad.params().mass_kg;
+        assert_relative_eq!(quad.state().velocity_in_world_mps, expected_velocity, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn bad_step_is_rejected() {
+        let err = Quadrotor::new(QuadrotorParams::default(), RigidBodyState::at_rest(Vector3::zeros()), 0.0)
+            .unwrap_err();
+        assert!(err.to_string().contains("step_s"));
+    }
+}
