@@ -1,1 +1,86 @@
-//! placeholder
+//! Motion of the landing deck: where the target is, how fast it moves and how it accelerates.
+//!
+//! Frame: world NED (x north, y east, z down), SI units. The deck is a horizontal plane that
+//! translates (surge, sway and heave); its roll and pitch are not modelled yet. Every motion is
+//! given in closed form as a function of time, so the simulator can ask for the deck's state at
+//! any instant, and the landing law's convergence condition can be checked against the deck's
+//! largest vertical acceleration.
+//!
+//! Implementations:
+//! - [`VelocityProfile`]: constant velocity plus sinusoids per axis; covers every target motion
+//!   in the paper.
+//! - [`IrregularSea`]: constant forward speed plus heave drawn from a JONSWAP wave spectrum
+//!   with seeded random phases.
+//!
+//! Pure: time comes in as an argument, randomness from a generator passed in.
+
+mod error;
+mod profile;
+mod sea;
+
+use nalgebra::Vector3;
+
+pub use error::VesselError;
+pub use profile::{Axis, Sinusoid, VelocityProfile};
+pub use sea::{IrregularSea, JonswapSpectrum, WaveComponent};
+
+/// Kinematic state of the deck's reference point (the landing target's centre).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeckState {
+    /// Position in the world frame (NED, m).
+    pub position_in_world_m: Vector3<f64>,
+    /// Velocity in the world frame (NED, m/s), the paper's `v_T`.
+    pub velocity_in_world_mps: Vector3<f64>,
+    /// Acceleration in the world frame (NED, m/s²), the paper's `α_T`.
+    pub acceleration_in_world_mps2: Vector3<f64>,
+}
+
+/// A deck whose state is known in closed form at any time.
+pub trait DeckMotion: Send + Sync + std::fmt::Debug {
+    /// The deck's state at `time_s` seconds after the start of the run.
+    fn state_at(&self, time_s: f64) -> DeckState;
+
+    /// An upper bound on `|α_T,z(t)|` for `0 ≤ t ≤ duration_s` (m/s²): the deck's share of the
+    /// disturbance in the landing law's convergence condition.
+    ///
+    /// The default samples the motion every millisecond, which is exact to well under 0.1 % for
+    /// motions with periods above a second; implementations with an analytic bound override it.
+    fn max_vertical_acceleration_mps2(&self, duration_s: f64) -> f64 {
+        let samples = (duration_s.max(0.0) * 1000.0).ceil() as u64;
+        (0..=samples)
+            .map(|k| self.state_at(k as f64 * 1e-3).acceleration_in_world_mps2.z.abs())
+            .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod test_support {
+    use super::*;
+
+    /// Checks that velocity is the derivative of position and acceleration that of velocity,
+    /// by central differences over `[0, duration_s]`.
+    pub fn assert_consistent_derivatives(motion: &dyn DeckMotion, duration_s: f64) {
+        let h = 1e-4;
+        let mut t = 0.37;
+        while t < duration_s {
+            let before = motion.state_at(t - h);
+            let after = motion.state_at(t + h);
+            let now = motion.state_at(t);
+            let velocity = (after.position_in_world_m - before.position_in_world_m) / (2.0 * h);
+            let acceleration = (after.velocity_in_world_mps - before.velocity_in_world_mps) / (2.0 * h);
+            let scale = 1.0 + now.velocity_in_world_mps.norm();
+            assert!(
+                (velocity - now.velocity_in_world_mps).norm() < 1e-6 * scale,
+                "velocity at t = {t}: finite difference {velocity:?}, closed form {:?}",
+                now.velocity_in_world_mps
+            );
+            let scale = 1.0 + now.acceleration_in_world_mps2.norm();
+            assert!(
+                (acceleration - now.acceleration_in_world_mps2).norm() < 1e-6 * scale,
+                "acceleration at t = {t}: finite difference {acceleration:?}, closed form {:?}",
+                now.acceleration_in_world_mps2
+            );
+            t += 0.731;
+        }
+    }
+}
