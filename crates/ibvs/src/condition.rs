@@ -59,7 +59,11 @@ impl ConvergenceCheck {
 pub fn convergence_condition(gains: &LandingGains, bound: &DisturbanceBound) -> ConvergenceCheck {
     let k3_w_d_mps2 = gains.k3_mps * gains.w_d_per_s;
     let disturbance_bound_mps2 = bound.total_mps2();
-    ConvergenceCheck { k3_w_d_mps2, disturbance_bound_mps2, margin_mps2: k3_w_d_mps2 - disturbance_bound_mps2 }
+    ConvergenceCheck {
+        k3_w_d_mps2,
+        disturbance_bound_mps2,
+        margin_mps2: k3_w_d_mps2 - disturbance_bound_mps2,
+    }
 }
 
 #[cfg(test)]
@@ -83,7 +87,10 @@ mod tests {
         assert_relative_eq!(check.disturbance_bound_mps2, 0.29, epsilon = 1e-15);
         assert_relative_eq!(check.margin_mps2, 0.11, epsilon = 1e-15);
         assert!(check.holds());
-        let heavy = DisturbanceBound { deck_vertical_acceleration_mps2: 0.5, ..bound };
+        let heavy = DisturbanceBound {
+            deck_vertical_acceleration_mps2: 0.5,
+            ..bound
+        };
         assert!(!convergence_condition(&gains, &heavy).holds());
     }
 
@@ -95,14 +102,22 @@ mod tests {
         final_lateral_m: f64,
     }
 
-    fn reduced_closed_loop(gains: LandingGains, heave_accel_mps2: f64, heave_period_s: f64) -> ReducedRun {
+    fn reduced_closed_loop(
+        gains: LandingGains,
+        heave_accel_mps2: f64,
+        heave_period_s: f64,
+    ) -> ReducedRun {
         let law = LandingController::new(gains).unwrap();
         // C: centroid relative to the vehicle (world = body, level); starts 3 m N, 3 m E, 5 m down.
         let mut centroid = Vector3::new(3.0, 3.0, 5.0);
         let mut relative_velocity = Vector3::zeros();
         let dt = 1e-3;
         let omega = std::f64::consts::TAU / heave_period_s;
-        let mut run = ReducedRun { min_height_m: f64::INFINITY, touchdown_speed_mps: None, final_lateral_m: 0.0 };
+        let mut run = ReducedRun {
+            min_height_m: f64::INFINITY,
+            touchdown_speed_mps: None,
+            final_lateral_m: 0.0,
+        };
         for k in 0..200_000 {
             let t = k as f64 * dt;
             let d = centroid.z;
@@ -135,13 +150,20 @@ mod tests {
         assert!(run.min_height_m > 0.39);
         let speed = run.touchdown_speed_mps.unwrap();
         assert!(speed > 0.0 && speed < 0.1, "touchdown speed {speed}");
-        assert!(run.final_lateral_m < 0.01, "lateral {}", run.final_lateral_m);
+        assert!(
+            run.final_lateral_m < 0.01,
+            "lateral {}",
+            run.final_lateral_m
+        );
     }
 
     #[test]
     fn when_the_condition_fails_badly_the_deck_hits_the_vehicle() {
         // k3 w_d = 0.004 m/s² against a 2 m/s² heave acceleration.
-        let gains = LandingGains { k3_mps: 0.04, ..LandingGains::default() };
+        let gains = LandingGains {
+            k3_mps: 0.04,
+            ..LandingGains::default()
+        };
         let run = reduced_closed_loop(gains, 2.0, 3.0);
         let speed = run.touchdown_speed_mps.unwrap();
         assert!(speed > 0.3, "the deck met the vehicle at only {speed} m/s");

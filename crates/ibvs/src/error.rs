@@ -19,6 +19,10 @@ pub(crate) fn check_positive(name: &'static str, value: f64) -> Result<(), IbvsE
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(IbvsError::OutOfRange { name, value, allowed: "must be positive and finite" })
+        Err(IbvsError::OutOfRange {
+            name,
+            value,
+            allowed: "must be positive and finite",
+        })
     }
 }

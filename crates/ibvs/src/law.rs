@@ -23,7 +23,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::error::{check_positive, IbvsError};
+use crate::error::{IbvsError, check_positive};
 use crate::measurement::VisualMeasurement;
 
 /// The law's four gains.
@@ -42,7 +42,12 @@ pub struct LandingGains {
 impl Default for LandingGains {
     fn default() -> Self {
         // Reasons in the module documentation.
-        Self { k1_mps2: 1.0, k2_s: 2.0, k3_mps: 4.0, w_d_per_s: 0.1 }
+        Self {
+            k1_mps2: 1.0,
+            k2_s: 2.0,
+            k3_mps: 4.0,
+            w_d_per_s: 0.1,
+        }
     }
 }
 
@@ -105,14 +110,16 @@ mod tests {
     fn directly_above_the_target_at_rest_it_only_descends() {
         let law = LandingController::new(LandingGains::default()).unwrap();
         // Target straight below: C = d η, so q = η.
-        let command = law.acceleration_command_in_body(&measurement(Vector3::z(), Vector3::zeros()));
+        let command =
+            law.acceleration_command_in_body(&measurement(Vector3::z(), Vector3::zeros()));
         assert_relative_eq!(command, Vector3::new(0.0, 0.0, 0.4), epsilon = 1e-15);
     }
 
     #[test]
     fn descending_at_the_desired_flow_needs_no_vertical_force() {
         let law = LandingController::new(LandingGains::default()).unwrap();
-        let command = law.acceleration_command_in_body(&measurement(Vector3::z(), Vector3::new(0.0, 0.0, 0.1)));
+        let command = law
+            .acceleration_command_in_body(&measurement(Vector3::z(), Vector3::new(0.0, 0.0, 0.1)));
         assert_relative_eq!(command.norm(), 0.0, epsilon = 1e-15);
     }
 
@@ -120,10 +127,14 @@ mod tests {
     fn lateral_terms_pull_toward_the_target_and_damp_motion() {
         let law = LandingController::new(LandingGains::default()).unwrap();
         // Target ahead (body x): accelerate forward.
-        let toward = law.acceleration_command_in_body(&measurement(Vector3::new(0.5, 0.0, 1.0), Vector3::zeros()));
+        let toward = law.acceleration_command_in_body(&measurement(
+            Vector3::new(0.5, 0.0, 1.0),
+            Vector3::zeros(),
+        ));
         assert!(toward.x > 0.0 && toward.y.abs() < 1e-15);
         // Moving right relative to the deck: decelerate to the left.
-        let damped = law.acceleration_command_in_body(&measurement(Vector3::z(), Vector3::new(0.0, 0.2, 0.1)));
+        let damped = law
+            .acceleration_command_in_body(&measurement(Vector3::z(), Vector3::new(0.0, 0.2, 0.1)));
         assert!(damped.y < 0.0);
     }
 
@@ -149,10 +160,34 @@ mod tests {
     #[test]
     fn gains_must_be_positive() {
         for (gains, key) in [
-            (LandingGains { k1_mps2: -1.0, ..Default::default() }, "controller.k1_mps2"),
-            (LandingGains { k2_s: 0.0, ..Default::default() }, "controller.k2_s"),
-            (LandingGains { k3_mps: f64::NAN, ..Default::default() }, "controller.k3_mps"),
-            (LandingGains { w_d_per_s: 0.0, ..Default::default() }, "controller.w_d_per_s"),
+            (
+                LandingGains {
+                    k1_mps2: -1.0,
+                    ..Default::default()
+                },
+                "controller.k1_mps2",
+            ),
+            (
+                LandingGains {
+                    k2_s: 0.0,
+                    ..Default::default()
+                },
+                "controller.k2_s",
+            ),
+            (
+                LandingGains {
+                    k3_mps: f64::NAN,
+                    ..Default::default()
+                },
+                "controller.k3_mps",
+            ),
+            (
+                LandingGains {
+                    w_d_per_s: 0.0,
+                    ..Default::default()
+                },
+                "controller.w_d_per_s",
+            ),
         ] {
             let err = LandingController::new(gains).unwrap_err();
             assert!(err.to_string().contains(key), "{err}");

@@ -21,7 +21,7 @@ mod law;
 mod measurement;
 mod touchdown;
 
-pub use condition::{convergence_condition, ConvergenceCheck, DisturbanceBound};
+pub use condition::{ConvergenceCheck, DisturbanceBound, convergence_condition};
 pub use error::IbvsError;
 pub use law::{LandingController, LandingGains};
 pub use measurement::VisualMeasurement;

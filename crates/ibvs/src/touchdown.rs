@@ -1,7 +1,7 @@
 //! The touchdown cut: motors stop once the height falls to `d_cut` (the paper uses 0.4 m, when
 //! the landing gear is about to touch). Once cut, they stay cut.
 
-use crate::error::{check_positive, IbvsError};
+use crate::error::{IbvsError, check_positive};
 
 /// Latching motor cut at a height threshold.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -14,7 +14,10 @@ impl TouchdownCut {
     /// A cut at `cut_height_m` (positive).
     pub fn new(cut_height_m: f64) -> Result<Self, IbvsError> {
         check_positive("touchdown.d_cut_m", cut_height_m)?;
-        Ok(Self { cut_height_m, cut: false })
+        Ok(Self {
+            cut_height_m,
+            cut: false,
+        })
     }
 
     /// The threshold (m).
@@ -53,6 +56,11 @@ mod tests {
 
     #[test]
     fn threshold_must_be_positive() {
-        assert!(TouchdownCut::new(0.0).unwrap_err().to_string().contains("touchdown.d_cut_m"));
+        assert!(
+            TouchdownCut::new(0.0)
+                .unwrap_err()
+                .to_string()
+                .contains("touchdown.d_cut_m")
+        );
     }
 }

@@ -1,1 +1,38 @@
-//! placeholder
+//! The simulator around the flight stack: scenario files, the ideal measurement source, the
+//! closed-loop landing run, and its telemetry.
+//!
+//! Data flow of a run (see `ARCHITECTURE.md`): the deck motion and the quadrotor are integrated
+//! at the physics rate (1 kHz); at the outer-loop rate (150 Hz) a measurement source turns the
+//! true state into the paper's features `{q, W, η}`, the landing law turns them into an
+//! acceleration setpoint, and the autopilot into thrust and attitude references; the attitude
+//! loop and rotors run at the physics rate. One [`TelemetryRecord`] is kept per outer-loop tick.
+//!
+//! Frames: world NED, body FRD, as in the algorithm crates. Time is an integer count of
+//! nanoseconds since the start of the run, so schedules at different rates never drift.
+//!
+//! This crate is an adapter: it may read scenario text and write CSV, but the algorithms it
+//! wires together (vehicle, vessel, ibvs) stay pure.
+
+mod measurement;
+mod overrides;
+mod rng;
+mod run;
+mod scenario;
+mod schedule;
+mod summary;
+mod telemetry;
+
+pub use measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
+pub use overrides::apply_override;
+pub use rng::{RngStream, stream_rng};
+pub use run::{
+    LandingOutcome, RunResult, SimError, TouchdownReport, build_deck, run, scenario_convergence,
+    square_landmarks,
+};
+pub use scenario::{
+    DEFAULT_SCENARIO_TOML, DeckSpec, InitialCondition, MeasurementSpec, Rates, Scenario,
+    ScenarioError, TouchdownLimits,
+};
+pub use schedule::RateSchedule;
+pub use summary::RunSummary;
+pub use telemetry::{TelemetryRecord, write_trajectory_csv};

@@ -18,10 +18,10 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::error::{check_range, VehicleError};
-use crate::frames::{wrap_angle_rad, EulerZyx};
-use crate::params::QuadrotorParams;
 use crate::STANDARD_GRAVITY_MPS2;
+use crate::error::{VehicleError, check_range};
+use crate::frames::{EulerZyx, wrap_angle_rad};
+use crate::params::QuadrotorParams;
 
 /// PD gains of one attitude axis, as a second-order response.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,9 +69,15 @@ impl Default for AutopilotParams {
             min_thrust_fraction: 0.05,
             max_thrust_fraction: 0.9,
             // See the module docs for why 25 rad/s.
-            roll_pitch: AttitudeGains { natural_frequency_radps: 25.0, damping_ratio: 0.9 },
+            roll_pitch: AttitudeGains {
+                natural_frequency_radps: 25.0,
+                damping_ratio: 0.9,
+            },
             // Yaw is held, not manoeuvred; the drag-torque yaw authority is small.
-            yaw: AttitudeGains { natural_frequency_radps: 6.0, damping_ratio: 1.0 },
+            yaw: AttitudeGains {
+                natural_frequency_radps: 6.0,
+                damping_ratio: 1.0,
+            },
         }
     }
 }
@@ -79,17 +85,44 @@ impl Default for AutopilotParams {
 impl AutopilotParams {
     /// Checks ranges; names follow the scenario keys.
     pub fn validate(&self) -> Result<(), VehicleError> {
-        check_range("autopilot.max_tilt_deg", self.max_tilt_rad.to_degrees(), 1.0, 80.0, "[1, 80] degrees")?;
-        check_range("autopilot.min_thrust_fraction", self.min_thrust_fraction, 0.0, 0.5, "[0, 0.5]")?;
-        check_range("autopilot.max_thrust_fraction", self.max_thrust_fraction, 0.5, 1.0, "[0.5, 1]")?;
+        check_range(
+            "autopilot.max_tilt_deg",
+            self.max_tilt_rad.to_degrees(),
+            1.0,
+            80.0,
+            "[1, 80] degrees",
+        )?;
+        check_range(
+            "autopilot.min_thrust_fraction",
+            self.min_thrust_fraction,
+            0.0,
+            0.5,
+            "[0, 0.5]",
+        )?;
+        check_range(
+            "autopilot.max_thrust_fraction",
+            self.max_thrust_fraction,
+            0.5,
+            1.0,
+            "[0.5, 1]",
+        )?;
         for (name, value) in [
-            ("autopilot.roll_pitch_natural_frequency_radps", self.roll_pitch.natural_frequency_radps),
-            ("autopilot.yaw_natural_frequency_radps", self.yaw.natural_frequency_radps),
+            (
+                "autopilot.roll_pitch_natural_frequency_radps",
+                self.roll_pitch.natural_frequency_radps,
+            ),
+            (
+                "autopilot.yaw_natural_frequency_radps",
+                self.yaw.natural_frequency_radps,
+            ),
         ] {
             check_range(name, value, 0.1, 200.0, "[0.1, 200] rad/s")?;
         }
         for (name, value) in [
-            ("autopilot.roll_pitch_damping_ratio", self.roll_pitch.damping_ratio),
+            (
+                "autopilot.roll_pitch_damping_ratio",
+                self.roll_pitch.damping_ratio,
+            ),
             ("autopilot.yaw_damping_ratio", self.yaw.damping_ratio),
         ] {
             check_range(name, value, 0.05, 5.0, "[0.05, 5]")?;
@@ -131,8 +164,16 @@ impl Autopilot {
             inertia_diag_kgm2: vehicle.inertia_diag_kgm2,
             min_thrust_n: params.min_thrust_fraction * max_collective,
             max_thrust_n: params.max_thrust_fraction * max_collective,
-            kp: Vector3::new(params.roll_pitch.kp(), params.roll_pitch.kp(), params.yaw.kp()),
-            kd: Vector3::new(params.roll_pitch.kd(), params.roll_pitch.kd(), params.yaw.kd()),
+            kp: Vector3::new(
+                params.roll_pitch.kp(),
+                params.roll_pitch.kp(),
+                params.yaw.kp(),
+            ),
+            kd: Vector3::new(
+                params.roll_pitch.kd(),
+                params.roll_pitch.kd(),
+                params.yaw.kd(),
+            ),
         })
     }
 
@@ -159,8 +200,11 @@ impl Autopilot {
         let mut u2 = -self.mass_kg * (-sin_yaw * a.x + cos_yaw * a.y);
         let u3 = (-self.mass_kg * a.z).clamp(self.min_thrust_n, self.max_thrust_n);
         let horizontal = u1.hypot(u2);
-        let max_horizontal = (u3 * self.params.max_tilt_rad.tan())
-            .min((self.max_thrust_n * self.max_thrust_n - u3 * u3).max(0.0).sqrt());
+        let max_horizontal = (u3 * self.params.max_tilt_rad.tan()).min(
+            (self.max_thrust_n * self.max_thrust_n - u3 * u3)
+                .max(0.0)
+                .sqrt(),
+        );
         if horizontal > max_horizontal {
             let scale = max_horizontal / horizontal;
             u1 *= scale;
@@ -184,7 +228,8 @@ impl Autopilot {
         world_from_body: &UnitQuaternion<f64>,
         angular_velocity_in_body_radps: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let (euler, euler_rates) = zyx_euler_with_rates(world_from_body, angular_velocity_in_body_radps);
+        let (euler, euler_rates) =
+            zyx_euler_with_rates(world_from_body, angular_velocity_in_body_radps);
         let reference = &setpoint.attitude;
         let error = Vector3::new(
             reference.roll_rad - euler.roll_rad,
@@ -209,7 +254,12 @@ fn zyx_euler_with_rates(
     world_from_body: &UnitQuaternion<f64>,
     angular_velocity_in_body_radps: &Vector3<f64>,
 ) -> (EulerZyx, Vector3<f64>) {
-    let (w, x, y, z) = (world_from_body.w, world_from_body.i, world_from_body.j, world_from_body.k);
+    let (w, x, y, z) = (
+        world_from_body.w,
+        world_from_body.i,
+        world_from_body.j,
+        world_from_body.k,
+    );
     let r00 = 1.0 - 2.0 * (y * y + z * z);
     let r10 = 2.0 * (x * y + w * z);
     let r20 = 2.0 * (x * z - w * y);
@@ -280,7 +330,11 @@ mod tests {
     #[test]
     fn hover_needs_weight_and_level_attitude() {
         let setpoint = autopilot().setpoint_from_acceleration(&Vector3::zeros(), 0.7);
-        assert_relative_eq!(setpoint.thrust_n, QuadrotorParams::default().weight_n(), epsilon = 1e-12);
+        assert_relative_eq!(
+            setpoint.thrust_n,
+            QuadrotorParams::default().weight_n(),
+            epsilon = 1e-12
+        );
         assert_relative_eq!(setpoint.attitude.roll_rad, 0.0, epsilon = 1e-12);
         assert_relative_eq!(setpoint.attitude.pitch_rad, 0.0, epsilon = 1e-12);
         assert_relative_eq!(setpoint.attitude.yaw_rad, 0.7, epsilon = 1e-12);
@@ -291,12 +345,19 @@ mod tests {
         let setpoint = autopilot().setpoint_from_acceleration(&Vector3::new(1.0, 0.0, 0.0), 0.0);
         assert!(setpoint.attitude.pitch_rad < 0.0);
         let setpoint = autopilot().setpoint_from_acceleration(&Vector3::new(0.0, 1.0, 0.0), 0.0);
-        assert!(setpoint.attitude.roll_rad > 0.0, "accelerating east rolls right");
+        assert!(
+            setpoint.attitude.roll_rad > 0.0,
+            "accelerating east rolls right"
+        );
     }
 
     #[test]
     fn fused_euler_rates_match_the_reference_functions() {
-        let euler = EulerZyx { roll_rad: -0.4, pitch_rad: 0.6, yaw_rad: -2.0 };
+        let euler = EulerZyx {
+            roll_rad: -0.4,
+            pitch_rad: 0.6,
+            yaw_rad: -2.0,
+        };
         let omega = Vector3::new(0.3, -1.2, 0.8);
         let (fused, rates) = zyx_euler_with_rates(&euler.world_from_body(), &omega);
         let reference = zyx_euler(&euler.world_from_body());
@@ -312,20 +373,37 @@ mod tests {
     fn roll_step_response_with_rotor_lag_is_fast_and_well_damped() {
         let vehicle = QuadrotorParams::default();
         let ap = autopilot();
-        let mut quad =
-            Quadrotor::new(vehicle.clone(), RigidBodyState::at_rest(Vector3::new(0.0, 0.0, -50.0)), 1e-3)
-                .unwrap();
+        let mut quad = Quadrotor::new(
+            vehicle.clone(),
+            RigidBodyState::at_rest(Vector3::new(0.0, 0.0, -50.0)),
+            1e-3,
+        )
+        .unwrap();
         let step = 10f64.to_radians();
         let setpoint = AttitudeThrustSetpoint {
             thrust_n: vehicle.weight_n() / step.cos(),
-            attitude: EulerZyx { roll_rad: step, pitch_rad: 0.0, yaw_rad: 0.0 },
+            attitude: EulerZyx {
+                roll_rad: step,
+                pitch_rad: 0.0,
+                yaw_rad: 0.0,
+            },
         };
         let mut peak: f64 = 0.0;
         let mut settled_at = None;
         for k in 0..1000 {
             let state = *quad.state();
-            let torque = ap.torque_command(&setpoint, &state.world_from_body, &state.angular_velocity_in_body_radps);
-            quad.step_with_wrench_command(&BodyWrench { thrust_n: setpoint.thrust_n, torque_in_body_nm: torque }, &Vector3::zeros());
+            let torque = ap.torque_command(
+                &setpoint,
+                &state.world_from_body,
+                &state.angular_velocity_in_body_radps,
+            );
+            quad.step_with_wrench_command(
+                &BodyWrench {
+                    thrust_n: setpoint.thrust_n,
+                    torque_in_body_nm: torque,
+                },
+                &Vector3::zeros(),
+            );
             let roll = zyx_euler(&quad.state().world_from_body).roll_rad;
             peak = peak.max(roll);
             if (roll - step).abs() > 0.02 * step {

@@ -14,7 +14,9 @@ pub enum VehicleError {
         allowed: &'static str,
     },
     /// The rotor layout cannot produce independent thrust, roll, pitch and yaw.
-    #[error("the rotor layout gives a singular allocation matrix; rotors must span roll, pitch and yaw")]
+    #[error(
+        "the rotor layout gives a singular allocation matrix; rotors must span roll, pitch and yaw"
+    )]
     SingularAllocation,
 }
 
@@ -29,6 +31,10 @@ pub(crate) fn check_range(
     if value.is_finite() && value >= lo && value <= hi {
         Ok(())
     } else {
-        Err(VehicleError::OutOfRange { name, value, allowed })
+        Err(VehicleError::OutOfRange {
+            name,
+            value,
+            allowed,
+        })
     }
 }

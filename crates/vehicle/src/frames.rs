@@ -53,7 +53,10 @@ pub fn zyx_euler(world_from_body: &UnitQuaternion<f64>) -> EulerZyx {
 /// ZYX Euler-angle rates `Ė = Q(E) Ω` for a body angular velocity `Ω` (rad/s).
 ///
 /// Singular at pitch = ±90°, far outside the autopilot's tilt limit.
-pub fn euler_rates_zyx(euler: &EulerZyx, angular_velocity_in_body_radps: &Vector3<f64>) -> Vector3<f64> {
+pub fn euler_rates_zyx(
+    euler: &EulerZyx,
+    angular_velocity_in_body_radps: &Vector3<f64>,
+) -> Vector3<f64> {
     let (sin_roll, cos_roll) = euler.roll_rad.sin_cos();
     let cos_pitch = euler.pitch_rad.cos();
     let tan_pitch = euler.pitch_rad.tan();
@@ -107,7 +110,11 @@ mod tests {
             (2.5, -1.3, 3.0),
             (0.0, 0.0, 0.0),
         ] {
-            let euler = EulerZyx { roll_rad: roll, pitch_rad: pitch, yaw_rad: yaw };
+            let euler = EulerZyx {
+                roll_rad: roll,
+                pitch_rad: pitch,
+                yaw_rad: yaw,
+            };
             let explicit = rz(yaw) * ry(pitch) * rx(roll);
             let from_quat = euler.world_from_body().to_rotation_matrix().into_inner();
             assert_relative_eq!(explicit, from_quat, epsilon = 1e-12);
@@ -120,7 +127,11 @@ mod tests {
 
     #[test]
     fn euler_rates_match_finite_difference_of_attitude() {
-        let euler = EulerZyx { roll_rad: 0.3, pitch_rad: -0.4, yaw_rad: 1.0 };
+        let euler = EulerZyx {
+            roll_rad: 0.3,
+            pitch_rad: -0.4,
+            yaw_rad: 1.0,
+        };
         let omega = Vector3::new(0.7, -0.5, 1.1);
         let h = 1e-6;
         // Body-rate kinematics: R(t+h) = R(t) exp(h Ω×).

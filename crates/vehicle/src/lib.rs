@@ -26,11 +26,11 @@ mod quadrotor;
 mod rigid_body;
 
 pub use autopilot::{
-    acceleration_from_setpoint, AttitudeGains, Autopilot, AutopilotParams, AttitudeThrustSetpoint,
+    AttitudeGains, AttitudeThrustSetpoint, Autopilot, AutopilotParams, acceleration_from_setpoint,
 };
 pub use error::VehicleError;
-pub use frames::{euler_rates_zyx, wrap_angle_rad, zyx_euler, EulerZyx, STANDARD_GRAVITY_MPS2};
+pub use frames::{EulerZyx, STANDARD_GRAVITY_MPS2, euler_rates_zyx, wrap_angle_rad, zyx_euler};
 pub use mixer::{Mixer, MixerOutput};
 pub use params::{QuadrotorParams, RotorParams, Spin};
 pub use quadrotor::{Actuation, Quadrotor};
-pub use rigid_body::{rk4_step, BodyWrench, RigidBodyState};
+pub use rigid_body::{BodyWrench, RigidBodyState, rk4_step};

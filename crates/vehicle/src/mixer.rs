@@ -39,8 +39,11 @@ impl Mixer {
     /// Builds the mixer for a rotor layout; fails if the layout cannot control all four axes.
     pub fn new(params: &QuadrotorParams) -> Result<Self, VehicleError> {
         let mut allocation = Matrix4::zeros();
-        for (i, (position, spin)) in
-            params.rotor_positions_in_body_m.iter().zip(params.rotor_spins).enumerate()
+        for (i, (position, spin)) in params
+            .rotor_positions_in_body_m
+            .iter()
+            .zip(params.rotor_spins)
+            .enumerate()
         {
             allocation.set_column(
                 i,
@@ -55,7 +58,9 @@ impl Mixer {
         // A well-conditioned layout has singular values within a few orders of magnitude.
         let singular = allocation.singular_values();
         let condition = singular.max() / singular.min();
-        let inverse = allocation.try_inverse().filter(|_| condition.is_finite() && condition < 1e8);
+        let inverse = allocation
+            .try_inverse()
+            .filter(|_| condition.is_finite() && condition < 1e8);
         let inverse = inverse.ok_or(VehicleError::SingularAllocation)?;
         Ok(Self {
             wrench_from_rotor_thrusts: allocation,
@@ -67,7 +72,10 @@ impl Mixer {
     /// The wrench produced by four rotor thrusts.
     pub fn wrench_from_rotor_thrusts(&self, rotor_thrusts_n: &[f64; 4]) -> BodyWrench {
         let w = self.wrench_from_rotor_thrusts * Vector4::from(*rotor_thrusts_n);
-        BodyWrench { thrust_n: w[0], torque_in_body_nm: w.fixed_rows::<3>(1).into_owned() }
+        BodyWrench {
+            thrust_n: w[0],
+            torque_in_body_nm: w.fixed_rows::<3>(1).into_owned(),
+        }
     }
 
     /// Rotor thrusts that realise `command` as closely as the limits allow (see module docs).
@@ -129,19 +137,33 @@ mod tests {
     #[test]
     fn unsaturated_commands_are_realised_exactly() {
         let m = mixer();
-        let command = BodyWrench { thrust_n: 15.0, torque_in_body_nm: Vector3::new(0.3, -0.2, 0.05) };
+        let command = BodyWrench {
+            thrust_n: 15.0,
+            torque_in_body_nm: Vector3::new(0.3, -0.2, 0.05),
+        };
         let out = m.mix(&command);
         assert!(!out.saturated);
         assert_relative_eq!(out.achieved.thrust_n, command.thrust_n, epsilon = 1e-12);
-        assert_relative_eq!(out.achieved.torque_in_body_nm, command.torque_in_body_nm, epsilon = 1e-12);
+        assert_relative_eq!(
+            out.achieved.torque_in_body_nm,
+            command.torque_in_body_nm,
+            epsilon = 1e-12
+        );
     }
 
     #[test]
     fn positive_roll_torque_speeds_up_the_left_rotors() {
         // Roll right (positive about FRD x) needs more lift on the left (y < 0).
-        let out = mixer().mix(&BodyWrench { thrust_n: 14.0, torque_in_body_nm: Vector3::new(0.2, 0.0, 0.0) });
+        let out = mixer().mix(&BodyWrench {
+            thrust_n: 14.0,
+            torque_in_body_nm: Vector3::new(0.2, 0.0, 0.0),
+        });
         let params = QuadrotorParams::default();
-        for (thrust, position) in out.rotor_thrusts_n.iter().zip(params.rotor_positions_in_body_m) {
+        for (thrust, position) in out
+            .rotor_thrusts_n
+            .iter()
+            .zip(params.rotor_positions_in_body_m)
+        {
             assert_eq!(*thrust > 3.5, position.y < 0.0);
         }
     }
@@ -150,7 +172,10 @@ mod tests {
     fn saturation_keeps_thrust_and_gives_up_yaw_first() {
         let m = mixer();
         // Large yaw demand with a feasible roll demand: roll and thrust survive, yaw is cut.
-        let command = BodyWrench { thrust_n: 20.0, torque_in_body_nm: Vector3::new(0.5, 0.0, 2.0) };
+        let command = BodyWrench {
+            thrust_n: 20.0,
+            torque_in_body_nm: Vector3::new(0.5, 0.0, 2.0),
+        };
         let out = m.mix(&command);
         assert!(out.saturated);
         assert_relative_eq!(out.achieved.thrust_n, 20.0, epsilon = 1e-9);
@@ -158,7 +183,10 @@ mod tests {
         assert!(out.achieved.torque_in_body_nm.z > 0.0 && out.achieved.torque_in_body_nm.z < 2.0);
 
         // Infeasible roll demand: thrust is still kept, roll is scaled down, not reversed.
-        let command = BodyWrench { thrust_n: 20.0, torque_in_body_nm: Vector3::new(5.0, 1.0, 0.0) };
+        let command = BodyWrench {
+            thrust_n: 20.0,
+            torque_in_body_nm: Vector3::new(5.0, 1.0, 0.0),
+        };
         let out = m.mix(&command);
         assert_relative_eq!(out.achieved.thrust_n, 20.0, epsilon = 1e-9);
         let achieved = out.achieved.torque_in_body_nm;
@@ -173,9 +201,19 @@ mod tests {
     #[test]
     fn collective_thrust_is_clamped_to_the_rotor_limits() {
         let m = mixer();
-        let out = m.mix(&BodyWrench { thrust_n: 1e3, torque_in_body_nm: Vector3::zeros() });
-        assert_relative_eq!(out.achieved.thrust_n, 4.0 * m.max_rotor_thrust_n, epsilon = 1e-9);
-        let out = m.mix(&BodyWrench { thrust_n: -5.0, torque_in_body_nm: Vector3::zeros() });
+        let out = m.mix(&BodyWrench {
+            thrust_n: 1e3,
+            torque_in_body_nm: Vector3::zeros(),
+        });
+        assert_relative_eq!(
+            out.achieved.thrust_n,
+            4.0 * m.max_rotor_thrust_n,
+            epsilon = 1e-9
+        );
+        let out = m.mix(&BodyWrench {
+            thrust_n: -5.0,
+            torque_in_body_nm: Vector3::zeros(),
+        });
         assert_relative_eq!(out.achieved.thrust_n, 0.0, epsilon = 1e-12);
     }
 
@@ -185,6 +223,9 @@ mod tests {
         for p in &mut params.rotor_positions_in_body_m {
             p.y = 0.0;
         }
-        assert_eq!(Mixer::new(&params).unwrap_err(), VehicleError::SingularAllocation);
+        assert_eq!(
+            Mixer::new(&params).unwrap_err(),
+            VehicleError::SingularAllocation
+        );
     }
 }

@@ -4,7 +4,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use crate::error::{check_range, VehicleError};
+use crate::error::{VehicleError, check_range};
 
 /// Spin direction of a rotor, seen from above (looking down the NED z axis).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,17 +66,35 @@ impl RotorParams {
     /// Checks every field's physical range.
     pub fn validate(&self) -> Result<(), VehicleError> {
         check_range(
-            "rotor.thrust_coefficient_n_per_radps2",
+            "vehicle.rotor_thrust_coefficient_n_per_radps2",
             self.thrust_coefficient_n_per_radps2,
             1e-12,
             1.0,
             "a positive coefficient, at most 1",
         )?;
-        check_range("rotor.torque_to_thrust_m", self.torque_to_thrust_m, 1e-6, 1.0, "(0, 1] m")?;
-        check_range("rotor.max_speed_radps", self.max_speed_radps, 1.0, 1e5, "[1, 1e5] rad/s")?;
-        check_range("rotor.time_constant_up_s", self.time_constant_up_s, 1e-4, 1.0, "[1e-4, 1] s")?;
         check_range(
-            "rotor.time_constant_down_s",
+            "vehicle.rotor_torque_to_thrust_m",
+            self.torque_to_thrust_m,
+            1e-6,
+            1.0,
+            "(0, 1] m",
+        )?;
+        check_range(
+            "vehicle.rotor_max_speed_radps",
+            self.max_speed_radps,
+            1.0,
+            1e5,
+            "[1, 1e5] rad/s",
+        )?;
+        check_range(
+            "vehicle.rotor_time_constant_up_s",
+            self.time_constant_up_s,
+            1e-4,
+            1.0,
+            "[1e-4, 1] s",
+        )?;
+        check_range(
+            "vehicle.rotor_time_constant_down_s",
             self.time_constant_down_s,
             1e-4,
             1.0,
@@ -132,7 +150,13 @@ impl Default for QuadrotorParams {
 impl QuadrotorParams {
     /// Checks every field's physical range (the allocation matrix is checked by [`crate::Mixer`]).
     pub fn validate(&self) -> Result<(), VehicleError> {
-        check_range("vehicle.mass_kg", self.mass_kg, 0.01, 1000.0, "[0.01, 1000] kg")?;
+        check_range(
+            "vehicle.mass_kg",
+            self.mass_kg,
+            0.01,
+            1000.0,
+            "[0.01, 1000] kg",
+        )?;
         for value in self.inertia_diag_kgm2.iter() {
             check_range(
                 "vehicle.inertia_diag_kgm2",
@@ -145,7 +169,7 @@ impl QuadrotorParams {
         self.rotor.validate()?;
         if self.max_collective_thrust_n() <= self.mass_kg * crate::STANDARD_GRAVITY_MPS2 {
             return Err(VehicleError::OutOfRange {
-                name: "rotor.max_speed_radps",
+                name: "vehicle.rotor_max_speed_radps",
                 value: self.rotor.max_speed_radps,
                 allowed: "high enough that four rotors lift more than the vehicle's weight",
             });
@@ -173,12 +197,18 @@ mod tests {
         let params = QuadrotorParams::default();
         params.validate().unwrap();
         let thrust_to_weight = params.max_collective_thrust_n() / params.weight_n();
-        assert!((1.8..2.1).contains(&thrust_to_weight), "thrust/weight {thrust_to_weight}");
+        assert!(
+            (1.8..2.1).contains(&thrust_to_weight),
+            "thrust/weight {thrust_to_weight}"
+        );
     }
 
     #[test]
     fn validation_names_the_bad_parameter() {
-        let params = QuadrotorParams { mass_kg: -1.0, ..QuadrotorParams::default() };
+        let params = QuadrotorParams {
+            mass_kg: -1.0,
+            ..QuadrotorParams::default()
+        };
         let err = params.validate().unwrap_err();
         assert!(err.to_string().contains("vehicle.mass_kg"), "{err}");
 

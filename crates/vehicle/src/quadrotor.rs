@@ -7,10 +7,10 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::error::{check_range, VehicleError};
+use crate::error::{VehicleError, check_range};
 use crate::mixer::{Mixer, MixerOutput};
 use crate::params::QuadrotorParams;
-use crate::rigid_body::{rk4_step, BodyWrench, RigidBodyState};
+use crate::rigid_body::{BodyWrench, RigidBodyState, rk4_step};
 
 /// How commands reach the rigid body.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -45,7 +45,11 @@ pub struct Quadrotor {
 
 impl Quadrotor {
     /// A quadrotor in state `body`, with rotors spinning at hover speed, stepped every `step_s`.
-    pub fn new(params: QuadrotorParams, body: RigidBodyState, step_s: f64) -> Result<Self, VehicleError> {
+    pub fn new(
+        params: QuadrotorParams,
+        body: RigidBodyState,
+        step_s: f64,
+    ) -> Result<Self, VehicleError> {
         params.validate()?;
         check_range("step_s", step_s, 1e-6, 0.1, "[1e-6, 0.1] s")?;
         let mixer = Mixer::new(&params)?;
@@ -56,8 +60,16 @@ impl Quadrotor {
             half_down: (-0.5 * step_s / rotor.time_constant_down_s).exp(),
             full_down: (-step_s / rotor.time_constant_down_s).exp(),
         };
-        let mut quadrotor = Self { params, mixer, body, rotor_speeds_radps: [0.0; 4], step_s, decay };
-        quadrotor.rotor_speeds_radps = [quadrotor.speed_for_thrust(quadrotor.params.weight_n() / 4.0); 4];
+        let mut quadrotor = Self {
+            params,
+            mixer,
+            body,
+            rotor_speeds_radps: [0.0; 4],
+            step_s,
+            decay,
+        };
+        quadrotor.rotor_speeds_radps =
+            [quadrotor.speed_for_thrust(quadrotor.params.weight_n() / 4.0); 4];
         Ok(quadrotor)
     }
 
@@ -88,12 +100,14 @@ impl Quadrotor {
 
     /// Current rotor thrusts (N).
     pub fn rotor_thrusts_n(&self) -> [f64; 4] {
-        self.rotor_speeds_radps.map(|w| self.params.rotor.thrust_coefficient_n_per_radps2 * w * w)
+        self.rotor_speeds_radps
+            .map(|w| self.params.rotor.thrust_coefficient_n_per_radps2 * w * w)
     }
 
     /// The wrench the rotors produce right now.
     pub fn current_wrench(&self) -> BodyWrench {
-        self.mixer.wrench_from_rotor_thrusts(&self.rotor_thrusts_n())
+        self.mixer
+            .wrench_from_rotor_thrusts(&self.rotor_thrusts_n())
     }
 
     fn speed_for_thrust(&self, thrust_n: f64) -> f64 {
@@ -161,7 +175,10 @@ impl Quadrotor {
     ) {
         self.body.world_from_body = *world_from_body;
         self.body.angular_velocity_in_body_radps = Vector3::zeros();
-        let wrench = BodyWrench { thrust_n, torque_in_body_nm: Vector3::zeros() };
+        let wrench = BodyWrench {
+            thrust_n,
+            torque_in_body_nm: Vector3::zeros(),
+        };
         self.body = rk4_step(
             &self.body,
             self.params.mass_kg,
@@ -197,9 +214,17 @@ mod tests {
             quad.step_with_rotor_thrust_commands(&[hover; 4], &Vector3::zeros());
         }
         let state = quad.state();
-        assert_relative_eq!(state.position_in_world_m, Vector3::new(0.0, 0.0, -10.0), epsilon = 1e-9);
+        assert_relative_eq!(
+            state.position_in_world_m,
+            Vector3::new(0.0, 0.0, -10.0),
+            epsilon = 1e-9
+        );
         assert_relative_eq!(state.velocity_in_world_mps.norm(), 0.0, epsilon = 1e-9);
-        assert_relative_eq!(state.angular_velocity_in_body_radps.norm(), 0.0, epsilon = 1e-12);
+        assert_relative_eq!(
+            state.angular_velocity_in_body_radps.norm(),
+            0.0,
+            epsilon = 1e-12
+        );
     }
 
     #[test]
@@ -225,7 +250,11 @@ mod tests {
             quad.step_with_rotor_thrust_commands(&[0.0; 4], &Vector3::zeros());
         }
         let elapsed = steps as f64 * quad.step_s();
-        assert_relative_eq!(quad.rotor_speeds_radps()[0], top * (-elapsed / tau_down).exp(), epsilon = 1e-6);
+        assert_relative_eq!(
+            quad.rotor_speeds_radps()[0],
+            top * (-elapsed / tau_down).exp(),
+            epsilon = 1e-6
+        );
     }
 
     #[test]
@@ -236,8 +265,16 @@ mod tests {
             quad.step_ideal_force(&UnitQuaternion::identity(), 0.0, &Vector3::zeros());
         }
         let g = crate::STANDARD_GRAVITY_MPS2;
-        assert_relative_eq!(quad.state().position_in_world_m.z, -10.0 + 0.5 * g * 4.0, epsilon = 1e-9);
-        assert_relative_eq!(quad.state().velocity_in_world_mps.z, 2.0 * g, epsilon = 1e-9);
+        assert_relative_eq!(
+            quad.state().position_in_world_m.z,
+            -10.0 + 0.5 * g * 4.0,
+            epsilon = 1e-9
+        );
+        assert_relative_eq!(
+            quad.state().velocity_in_world_mps.z,
+            2.0 * g,
+            epsilon = 1e-9
+        );
     }
 
     #[test]
@@ -249,13 +286,21 @@ mod tests {
             quad.step_ideal_force(&UnitQuaternion::identity(), weight, &force);
         }
         let expected_velocity = force / quad.params().mass_kg;
-        assert_relative_eq!(quad.state().velocity_in_world_mps, expected_velocity, epsilon = 1e-9);
+        assert_relative_eq!(
+            quad.state().velocity_in_world_mps,
+            expected_velocity,
+            epsilon = 1e-9
+        );
     }
 
     #[test]
     fn bad_step_is_rejected() {
-        let err = Quadrotor::new(QuadrotorParams::default(), RigidBodyState::at_rest(Vector3::zeros()), 0.0)
-            .unwrap_err();
+        let err = Quadrotor::new(
+            QuadrotorParams::default(),
+            RigidBodyState::at_rest(Vector3::zeros()),
+            0.0,
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("step_s"));
     }
 }

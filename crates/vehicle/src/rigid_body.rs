@@ -36,13 +36,15 @@ impl RigidBodyState {
 
     /// Velocity in body axes, the paper's `V = Rᵀ ξ̇` (m/s).
     pub fn velocity_in_body_mps(&self) -> Vector3<f64> {
-        self.world_from_body.inverse_transform_vector(&self.velocity_in_world_mps)
+        self.world_from_body
+            .inverse_transform_vector(&self.velocity_in_world_mps)
     }
 
     /// Angular momentum about the centre of mass in world axes, `R I Ω` (kg·m²/s).
     pub fn angular_momentum_in_world(&self, inertia_diag_kgm2: &Vector3<f64>) -> Vector3<f64> {
-        self.world_from_body
-            .transform_vector(&inertia_diag_kgm2.component_mul(&self.angular_velocity_in_body_radps))
+        self.world_from_body.transform_vector(
+            &inertia_diag_kgm2.component_mul(&self.angular_velocity_in_body_radps),
+        )
     }
 }
 
@@ -135,7 +137,15 @@ pub fn rk4_step(
 ) -> RigidBodyState {
     let h = step_s;
     let x0 = Stage::from_state(state);
-    let f = |s: &Stage, w: &BodyWrench| rate(s, w, disturbance_force_in_world_n, mass_kg, inertia_diag_kgm2);
+    let f = |s: &Stage, w: &BodyWrench| {
+        rate(
+            s,
+            w,
+            disturbance_force_in_world_n,
+            mass_kg,
+            inertia_diag_kgm2,
+        )
+    };
     let k1 = f(&x0, &wrenches[0]);
     let k2 = f(&x0.advanced(&k1, 0.5 * h), &wrenches[1]);
     let k3 = f(&x0.advanced(&k2, 0.5 * h), &wrenches[1]);
@@ -181,7 +191,14 @@ mod tests {
     ) -> RigidBodyState {
         let steps = (duration_s / step_s).round() as usize;
         for _ in 0..steps {
-            state = rk4_step(&state, MASS, &inertia(), step_s, &[wrench; 3], &Vector3::zeros());
+            state = rk4_step(
+                &state,
+                MASS,
+                &inertia(),
+                step_s,
+                &[wrench; 3],
+                &Vector3::zeros(),
+            );
         }
         state
     }
@@ -204,15 +221,26 @@ mod tests {
         let g = STANDARD_GRAVITY_MPS2;
         let expected = Vector3::new(1.0 * t, -2.0 * t, -100.0 + 0.5 * t + 0.5 * g * t * t);
         assert_relative_eq!(end.position_in_world_m, expected, epsilon = 1e-9);
-        assert_relative_eq!(end.velocity_in_world_mps, Vector3::new(1.0, -2.0, 0.5 + g * t), epsilon = 1e-9);
+        assert_relative_eq!(
+            end.velocity_in_world_mps,
+            Vector3::new(1.0, -2.0, 0.5 + g * t),
+            epsilon = 1e-9
+        );
     }
 
     #[test]
     fn hover_thrust_holds_the_body_still() {
         let start = RigidBodyState::at_rest(Vector3::new(1.0, 2.0, -5.0));
-        let wrench = BodyWrench { thrust_n: MASS * STANDARD_GRAVITY_MPS2, ..Default::default() };
+        let wrench = BodyWrench {
+            thrust_n: MASS * STANDARD_GRAVITY_MPS2,
+            ..Default::default()
+        };
         let end = integrate(start, wrench, 1e-3, 20.0);
-        assert_relative_eq!(end.position_in_world_m, start.position_in_world_m, epsilon = 1e-9);
+        assert_relative_eq!(
+            end.position_in_world_m,
+            start.position_in_world_m,
+            epsilon = 1e-9
+        );
         assert_relative_eq!(end.velocity_in_world_mps.norm(), 0.0, epsilon = 1e-9);
         assert_relative_eq!(end.world_from_body.angle(), 0.0, epsilon = 1e-12);
     }
@@ -222,9 +250,9 @@ mod tests {
         let start = tumbling();
         let l0 = start.angular_momentum_in_world(&inertia());
         let energy = |s: &RigidBodyState| {
-            0.5 * s.angular_velocity_in_body_radps.dot(
-                &inertia().component_mul(&s.angular_velocity_in_body_radps),
-            )
+            0.5 * s
+                .angular_velocity_in_body_radps
+                .dot(&inertia().component_mul(&s.angular_velocity_in_body_radps))
         };
         let e0 = energy(&start);
         let mut state = start;
@@ -251,16 +279,26 @@ mod tests {
         let coarse = error(0.02);
         let fine = error(0.01);
         let ratio = coarse / fine;
-        assert!((13.0..19.0).contains(&ratio), "error ratio {ratio} (coarse {coarse}, fine {fine})");
+        assert!(
+            (13.0..19.0).contains(&ratio),
+            "error ratio {ratio} (coarse {coarse}, fine {fine})"
+        );
     }
 
     #[test]
     fn constant_torque_spins_up_about_a_principal_axis() {
         let torque = Vector3::new(0.0, 0.0, 0.012);
-        let wrench = BodyWrench { torque_in_body_nm: torque, ..Default::default() };
+        let wrench = BodyWrench {
+            torque_in_body_nm: torque,
+            ..Default::default()
+        };
         let end = integrate(RigidBodyState::at_rest(Vector3::zeros()), wrench, 1e-3, 2.0);
         let expected_rate = torque.z / inertia().z * 2.0;
-        assert_relative_eq!(end.angular_velocity_in_body_radps.z, expected_rate, epsilon = 1e-9);
+        assert_relative_eq!(
+            end.angular_velocity_in_body_radps.z,
+            expected_rate,
+            epsilon = 1e-9
+        );
         let expected_angle = 0.5 * torque.z / inertia().z * 4.0;
         assert_relative_eq!(end.world_from_body.angle(), expected_angle, epsilon = 1e-9);
     }

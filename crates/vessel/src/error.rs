@@ -25,6 +25,10 @@ pub(crate) fn check_range(
     if value.is_finite() && value >= lo && value <= hi {
         Ok(())
     } else {
-        Err(VesselError::OutOfRange { name, value, allowed })
+        Err(VesselError::OutOfRange {
+            name,
+            value,
+            allowed,
+        })
     }
 }

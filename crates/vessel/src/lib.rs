@@ -48,7 +48,12 @@ pub trait DeckMotion: Send + Sync + std::fmt::Debug {
     fn max_vertical_acceleration_mps2(&self, duration_s: f64) -> f64 {
         let samples = (duration_s.max(0.0) * 1000.0).ceil() as u64;
         (0..=samples)
-            .map(|k| self.state_at(k as f64 * 1e-3).acceleration_in_world_mps2.z.abs())
+            .map(|k| {
+                self.state_at(k as f64 * 1e-3)
+                    .acceleration_in_world_mps2
+                    .z
+                    .abs()
+            })
             .fold(0.0, f64::max)
     }
 }
@@ -67,7 +72,8 @@ pub(crate) mod test_support {
             let after = motion.state_at(t + h);
             let now = motion.state_at(t);
             let velocity = (after.position_in_world_m - before.position_in_world_m) / (2.0 * h);
-            let acceleration = (after.velocity_in_world_mps - before.velocity_in_world_mps) / (2.0 * h);
+            let acceleration =
+                (after.velocity_in_world_mps - before.velocity_in_world_mps) / (2.0 * h);
             let scale = 1.0 + now.velocity_in_world_mps.norm();
             assert!(
                 (velocity - now.velocity_in_world_mps).norm() < 1e-6 * scale,

@@ -6,7 +6,7 @@
 
 use nalgebra::Vector3;
 
-use crate::error::{check_range, VesselError};
+use crate::error::{VesselError, check_range};
 use crate::{DeckMotion, DeckState};
 
 /// A world axis (NED).
@@ -64,15 +64,46 @@ impl VelocityProfile {
         constant_velocity_in_world_mps: Vector3<f64>,
         sinusoids: Vec<Sinusoid>,
     ) -> Result<Self, VesselError> {
-        for value in initial_position_in_world_m.iter().chain(constant_velocity_in_world_mps.iter()) {
-            check_range("deck position or velocity", *value, -1e6, 1e6, "finite, |x| ≤ 1e6")?;
+        for value in initial_position_in_world_m
+            .iter()
+            .chain(constant_velocity_in_world_mps.iter())
+        {
+            check_range(
+                "deck position or velocity",
+                *value,
+                -1e6,
+                1e6,
+                "finite, |x| ≤ 1e6",
+            )?;
         }
         for s in &sinusoids {
-            check_range("deck.sinusoids.amplitude_mps", s.amplitude_mps, -100.0, 100.0, "[-100, 100] m/s")?;
-            check_range("deck.sinusoids.period_s", s.period_s, 0.01, 1e6, "[0.01, 1e6] s")?;
-            check_range("deck.sinusoids.phase_deg", s.phase_rad.to_degrees(), -1e4, 1e4, "finite")?;
+            check_range(
+                "deck.sinusoids.amplitude_mps",
+                s.amplitude_mps,
+                -100.0,
+                100.0,
+                "[-100, 100] m/s",
+            )?;
+            check_range(
+                "deck.sinusoids.period_s",
+                s.period_s,
+                0.01,
+                1e6,
+                "[0.01, 1e6] s",
+            )?;
+            check_range(
+                "deck.sinusoids.phase_deg",
+                s.phase_rad.to_degrees(),
+                -1e4,
+                1e4,
+                "finite",
+            )?;
         }
-        Ok(Self { initial_position_in_world_m, constant_velocity_in_world_mps, sinusoids })
+        Ok(Self {
+            initial_position_in_world_m,
+            constant_velocity_in_world_mps,
+            sinusoids,
+        })
     }
 
     /// The sinusoidal terms.
@@ -83,7 +114,8 @@ impl VelocityProfile {
 
 impl DeckMotion for VelocityProfile {
     fn state_at(&self, time_s: f64) -> DeckState {
-        let mut position = self.initial_position_in_world_m + self.constant_velocity_in_world_mps * time_s;
+        let mut position =
+            self.initial_position_in_world_m + self.constant_velocity_in_world_mps * time_s;
         let mut velocity = self.constant_velocity_in_world_mps;
         let mut acceleration = Vector3::zeros();
         for s in &self.sinusoids {
@@ -122,7 +154,12 @@ mod tests {
         VelocityProfile::new(
             Vector3::zeros(),
             Vector3::new(-0.1, -0.1, 0.0),
-            vec![Sinusoid { axis: Axis::Down, amplitude_mps: 0.1, period_s: 3.0, phase_rad: 0.0 }],
+            vec![Sinusoid {
+                axis: Axis::Down,
+                amplitude_mps: 0.1,
+                period_s: 3.0,
+                phase_rad: 0.0,
+            }],
         )
         .unwrap()
     }
@@ -135,7 +172,11 @@ mod tests {
             let expected = Vector3::new(-0.1, -0.1, 0.1 * (std::f64::consts::TAU * t / 3.0).sin());
             assert_relative_eq!(v, expected, epsilon = 1e-15);
         }
-        assert_relative_eq!(deck.state_at(0.0).position_in_world_m, Vector3::zeros(), epsilon = 1e-15);
+        assert_relative_eq!(
+            deck.state_at(0.0).position_in_world_m,
+            Vector3::zeros(),
+            epsilon = 1e-15
+        );
     }
 
     #[test]
@@ -144,9 +185,24 @@ mod tests {
             Vector3::new(1.0, 2.0, 0.0),
             Vector3::new(0.5, 0.0, 0.0),
             vec![
-                Sinusoid { axis: Axis::Down, amplitude_mps: 0.2, period_s: 6.0, phase_rad: 0.3 },
-                Sinusoid { axis: Axis::East, amplitude_mps: 0.4, period_s: 11.0, phase_rad: -1.0 },
-                Sinusoid { axis: Axis::Down, amplitude_mps: 0.05, period_s: 1.5, phase_rad: 2.0 },
+                Sinusoid {
+                    axis: Axis::Down,
+                    amplitude_mps: 0.2,
+                    period_s: 6.0,
+                    phase_rad: 0.3,
+                },
+                Sinusoid {
+                    axis: Axis::East,
+                    amplitude_mps: 0.4,
+                    period_s: 11.0,
+                    phase_rad: -1.0,
+                },
+                Sinusoid {
+                    axis: Axis::Down,
+                    amplitude_mps: 0.05,
+                    period_s: 1.5,
+                    phase_rad: 2.0,
+                },
             ],
         )
         .unwrap();
@@ -159,7 +215,12 @@ mod tests {
         let analytic = deck.max_vertical_acceleration_mps2(30.0);
         assert_relative_eq!(analytic, 0.1 * std::f64::consts::TAU / 3.0, epsilon = 1e-15);
         let sampled = (0..30_000)
-            .map(|k| deck.state_at(k as f64 * 1e-3).acceleration_in_world_mps2.z.abs())
+            .map(|k| {
+                deck.state_at(k as f64 * 1e-3)
+                    .acceleration_in_world_mps2
+                    .z
+                    .abs()
+            })
             .fold(0.0, f64::max);
         assert_relative_eq!(sampled, analytic, epsilon = 1e-6);
     }
@@ -169,7 +230,12 @@ mod tests {
         let err = VelocityProfile::new(
             Vector3::zeros(),
             Vector3::zeros(),
-            vec![Sinusoid { axis: Axis::Down, amplitude_mps: 0.1, period_s: 0.0, phase_rad: 0.0 }],
+            vec![Sinusoid {
+                axis: Axis::Down,
+                amplitude_mps: 0.1,
+                period_s: 0.0,
+                phase_rad: 0.0,
+            }],
         )
         .unwrap_err();
         assert!(err.to_string().contains("period_s"), "{err}");

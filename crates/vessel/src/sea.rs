@@ -15,7 +15,7 @@
 use nalgebra::Vector3;
 use rand::{Rng, RngExt};
 
-use crate::error::{check_range, VesselError};
+use crate::error::{VesselError, check_range};
 use crate::{DeckMotion, DeckState};
 
 /// Lower edge of the discretised band, as a multiple of the peak frequency: the JONSWAP
@@ -45,8 +45,20 @@ impl JonswapSpectrum {
             20.0,
             "[0, 20] m",
         )?;
-        check_range("deck.peak_period_s", self.peak_period_s, 1.0, 30.0, "[1, 30] s")?;
-        check_range("deck.peak_enhancement", self.peak_enhancement, 1.0, 10.0, "[1, 10]")
+        check_range(
+            "deck.peak_period_s",
+            self.peak_period_s,
+            1.0,
+            30.0,
+            "[1, 30] s",
+        )?;
+        check_range(
+            "deck.peak_enhancement",
+            self.peak_enhancement,
+            1.0,
+            10.0,
+            "[1, 10]",
+        )
     }
 
     /// Peak angular frequency ω_p (rad/s).
@@ -60,7 +72,9 @@ impl JonswapSpectrum {
         let peak = self.peak_frequency_radps();
         let sigma = if omega_radps <= peak { 0.07 } else { 0.09 };
         let r = (-(omega_radps - peak).powi(2) / (2.0 * sigma * sigma * peak * peak)).exp();
-        omega_radps.powi(-5) * (-1.25 * (peak / omega_radps).powi(4)).exp() * self.peak_enhancement.powf(r)
+        omega_radps.powi(-5)
+            * (-1.25 * (peak / omega_radps).powi(4)).exp()
+            * self.peak_enhancement.powf(r)
     }
 }
 
@@ -91,7 +105,11 @@ impl IrregularSea {
         velocity_in_world_mps: Vector3<f64>,
         components: Vec<WaveComponent>,
     ) -> Self {
-        Self { mean_position_in_world_m, velocity_in_world_mps, components }
+        Self {
+            mean_position_in_world_m,
+            velocity_in_world_mps,
+            components,
+        }
     }
 
     /// Draws `component_count` components from `spectrum` with `rng` (see the module docs).
@@ -103,7 +121,13 @@ impl IrregularSea {
         rng: &mut R,
     ) -> Result<Self, VesselError> {
         spectrum.validate()?;
-        check_range("deck.components", component_count as f64, 1.0, 4096.0, "[1, 4096]")?;
+        check_range(
+            "deck.components",
+            component_count as f64,
+            1.0,
+            4096.0,
+            "[1, 4096]",
+        )?;
         let peak = spectrum.peak_frequency_radps();
         let low = BAND_LOW_OVER_PEAK * peak;
         let bin = (BAND_HIGH_OVER_PEAK - BAND_LOW_OVER_PEAK) * peak / component_count as f64;
@@ -118,11 +142,19 @@ impl IrregularSea {
             })
             .collect();
         let realised = significant_height(&components);
-        let scale = if realised > 0.0 { spectrum.significant_wave_height_m / realised } else { 0.0 };
+        let scale = if realised > 0.0 {
+            spectrum.significant_wave_height_m / realised
+        } else {
+            0.0
+        };
         for c in &mut components {
             c.amplitude_m *= scale;
         }
-        Ok(Self::new(mean_position_in_world_m, velocity_in_world_mps, components))
+        Ok(Self::new(
+            mean_position_in_world_m,
+            velocity_in_world_mps,
+            components,
+        ))
     }
 
     /// The wave components.
@@ -137,7 +169,12 @@ impl IrregularSea {
 }
 
 fn significant_height(components: &[WaveComponent]) -> f64 {
-    4.0 * (components.iter().map(|c| c.amplitude_m * c.amplitude_m).sum::<f64>() / 2.0).sqrt()
+    4.0 * (components
+        .iter()
+        .map(|c| c.amplitude_m * c.amplitude_m)
+        .sum::<f64>()
+        / 2.0)
+        .sqrt()
 }
 
 impl DeckMotion for IrregularSea {
@@ -160,6 +197,39 @@ impl DeckMotion for IrregularSea {
             acceleration_in_world_mps2: Vector3::new(0.0, 0.0, -acceleration),
         }
     }
+
+    /// The largest sampled `|α_z|` plus the most it can rise between samples.
+    ///
+    /// With samples `h` apart and `|α_z''| ≤ M = Σ a_i ω_i⁴`, the true maximum exceeds the
+    /// largest sample by at most `M h²/8` (the peak is at most `h/2` from a sample, where the
+    /// slope is zero), so the result is a strict upper bound. `h` is chosen so that the
+    /// correction is about 0.1 % of the sum of the component amplitudes `Σ a_i ω_i²`.
+    fn max_vertical_acceleration_mps2(&self, duration_s: f64) -> f64 {
+        let jerk_rate: f64 = self
+            .components
+            .iter()
+            .map(|c| c.amplitude_m * c.angular_frequency_radps.powi(4))
+            .sum();
+        let ceiling: f64 = self
+            .components
+            .iter()
+            .map(|c| c.amplitude_m * c.angular_frequency_radps.powi(2))
+            .sum();
+        if jerk_rate <= 0.0 {
+            return 0.0;
+        }
+        let step_s = (8e-3 * ceiling / jerk_rate).sqrt().min(0.1);
+        let samples = (duration_s.max(0.0) / step_s).ceil() as u64;
+        let sampled = (0..=samples)
+            .map(|k| {
+                self.state_at(k as f64 * step_s)
+                    .acceleration_in_world_mps2
+                    .z
+                    .abs()
+            })
+            .fold(0.0, f64::max);
+        (sampled + jerk_rate * step_s * step_s / 8.0).min(ceiling)
+    }
 }
 
 #[cfg(test)]
@@ -171,13 +241,23 @@ mod tests {
     use rand::rngs::ChaCha8Rng;
 
     fn spectrum() -> JonswapSpectrum {
-        JonswapSpectrum { significant_wave_height_m: 0.5, peak_period_s: 7.0, peak_enhancement: 3.3 }
+        JonswapSpectrum {
+            significant_wave_height_m: 0.5,
+            peak_period_s: 7.0,
+            peak_enhancement: 3.3,
+        }
     }
 
     fn sea(seed: u64) -> IrregularSea {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        IrregularSea::from_jonswap(&spectrum(), 64, Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0), &mut rng)
-            .unwrap()
+        IrregularSea::from_jonswap(
+            &spectrum(),
+            64,
+            Vector3::zeros(),
+            Vector3::new(1.0, 0.0, 0.0),
+            &mut rng,
+        )
+        .unwrap()
     }
 
     #[test]
@@ -200,7 +280,10 @@ mod tests {
         let variance = sum_sq / n as f64 - mean * mean;
         assert!(mean.abs() < 0.01, "mean heave {mean}");
         let expected = (0.5f64 / 4.0).powi(2);
-        assert!((variance / expected - 1.0).abs() < 0.05, "variance {variance}, expected {expected}");
+        assert!(
+            (variance / expected - 1.0).abs() < 0.05,
+            "variance {variance}, expected {expected}"
+        );
     }
 
     #[test]
@@ -212,20 +295,30 @@ mod tests {
             .max_by(|a, b| a.amplitude_m.total_cmp(&b.amplitude_m))
             .unwrap();
         let period = std::f64::consts::TAU / strongest.angular_frequency_radps;
-        assert!((period - 7.0).abs() < 0.5, "strongest component period {period} s");
+        assert!(
+            (period - 7.0).abs() < 0.5,
+            "strongest component period {period} s"
+        );
     }
 
     #[test]
     fn same_seed_same_sea_and_different_seed_different_sea() {
         assert_eq!(sea(11), sea(11));
-        assert_ne!(sea(11).components()[0].phase_rad, sea(12).components()[0].phase_rad);
+        assert_ne!(
+            sea(11).components()[0].phase_rad,
+            sea(12).components()[0].phase_rad
+        );
     }
 
     #[test]
     fn derivatives_are_consistent_and_forward_speed_is_constant() {
         let sea = sea(5);
         assert_consistent_derivatives(&sea, 30.0);
-        assert_relative_eq!(sea.state_at(13.0).position_in_world_m.x, 13.0, epsilon = 1e-12);
+        assert_relative_eq!(
+            sea.state_at(13.0).position_in_world_m.x,
+            13.0,
+            epsilon = 1e-12
+        );
     }
 
     #[test]
@@ -239,17 +332,34 @@ mod tests {
             .sum();
         assert!(bound > 0.0 && bound <= analytic_ceiling);
         let finer = (0..600_000)
-            .map(|k| sea.state_at(k as f64 * 1e-4).acceleration_in_world_mps2.z.abs())
+            .map(|k| {
+                sea.state_at(k as f64 * 1e-4)
+                    .acceleration_in_world_mps2
+                    .z
+                    .abs()
+            })
             .fold(0.0, f64::max);
-        assert!((finer - bound).abs() < 1e-3 * bound, "1 ms sampling {bound}, 0.1 ms {finer}");
+        // A true upper bound, and a tight one.
+        assert!(
+            bound >= finer,
+            "bound {bound} below the finely sampled maximum {finer}"
+        );
+        assert!(
+            bound < 1.01 * finer,
+            "bound {bound} far above the finely sampled maximum {finer}"
+        );
     }
 
     #[test]
     fn bad_spectrum_names_the_key() {
-        let bad = JonswapSpectrum { peak_period_s: 0.0, ..spectrum() };
+        let bad = JonswapSpectrum {
+            peak_period_s: 0.0,
+            ..spectrum()
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let err = IrregularSea::from_jonswap(&bad, 16, Vector3::zeros(), Vector3::zeros(), &mut rng)
-            .unwrap_err();
+        let err =
+            IrregularSea::from_jonswap(&bad, 16, Vector3::zeros(), Vector3::zeros(), &mut rng)
+                .unwrap_err();
         assert!(err.to_string().contains("deck.peak_period_s"), "{err}");
     }
 }
