@@ -1,1 +1,125 @@
-fn main() {}
+//! `deckland`: land a multirotor on a moving ship deck with the image-based visual servo law.
+//!
+//! The binary is an adapter: it reads scenario files, runs `deckland-sim`, and writes the
+//! results (summary, trajectory, plots). Exit codes: 0 landed within the scenario's limits,
+//! 2 bad input (nothing is written), 3 the run finished but did not land within the limits,
+//! 1 anything else.
+
+mod land;
+mod plots;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Exit code for bad input: unreadable or invalid scenario, bad `--set`, bad output path.
+const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code when the run completed but did not land within the scenario's limits.
+const EXIT_NOT_LANDED: u8 = 3;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "deckland",
+    version,
+    about = "Land a multirotor on a moving ship deck with image-based visual servoing",
+    long_about = "Land a multirotor on a moving ship deck with image-based visual servoing.\n\n\
+        deckland simulates a quadrotor, its autopilot and a deck moving with the sea, and closes \
+        the loop with the IBVS landing law of Dong, Cabecinhas and Cunha: the landmarks' centroid \
+        seen on a spherical camera gives position, translational optical flow gives velocity.\n\n\
+        Exit codes: 0 landed within the scenario's limits; 2 bad input (nothing written); \
+        3 the run did not land within the limits; 1 other errors."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a landing and write summary.json, trajectory.csv and plots/ to the output directory.
+    Land(land::LandArgs),
+    /// List the built-in scenarios, or print one as TOML to start your own from.
+    Scenarios {
+        /// Print this built-in scenario's TOML instead of the list.
+        name: Option<String>,
+    },
+}
+
+/// An error caused by what the user gave us (exit code 2), as opposed to a failure while working.
+#[derive(Debug)]
+pub struct InputError(pub anyhow::Error);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+/// Wraps any error as an input error.
+pub fn input_error(error: impl Into<anyhow::Error>) -> anyhow::Error {
+    anyhow::Error::new(InputError(error.into()))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Land(args) => land::run_land(&args),
+        Command::Scenarios { name } => list_scenarios(name.as_deref()).map(|()| true),
+    };
+    match result {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(EXIT_NOT_LANDED),
+        Err(error) => {
+            #[allow(
+                clippy::print_stderr,
+                reason = "the binary reports its errors on stderr"
+            )]
+            {
+                eprintln!("error: {error:#}");
+            }
+            if error.downcast_ref::<InputError>().is_some() {
+                ExitCode::from(EXIT_BAD_INPUT)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+#[allow(
+    clippy::print_stdout,
+    reason = "listing scenarios is this command's output"
+)]
+fn list_scenarios(name: Option<&str>) -> anyhow::Result<()> {
+    match name {
+        Some(name) => {
+            let text = deckland_sim::built_in_scenario(name).ok_or_else(|| {
+                input_error(anyhow::anyhow!(
+                    "no built-in scenario `{name}`; built-ins: {}",
+                    built_in_names()
+                ))
+            })?;
+            print!("{text}");
+        }
+        None => {
+            for (name, text) in deckland_sim::BUILT_IN_SCENARIOS {
+                let description = deckland_sim::Scenario::from_toml(text, name, &[])
+                    .map(|s| s.description)
+                    .unwrap_or_default();
+                println!("{name:<20} {description}");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Comma-separated names of the built-in scenarios.
+pub fn built_in_names() -> String {
+    deckland_sim::BUILT_IN_SCENARIOS
+        .iter()
+        .map(|(n, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
+}

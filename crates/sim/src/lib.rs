@@ -30,8 +30,8 @@ pub use run::{
     square_landmarks,
 };
 pub use scenario::{
-    DEFAULT_SCENARIO_TOML, DeckSpec, InitialCondition, MeasurementSpec, Rates, Scenario,
-    ScenarioError, TouchdownLimits,
+    BUILT_IN_SCENARIOS, DEFAULT_SCENARIO_TOML, DeckSpec, InitialCondition, MeasurementSpec, Rates,
+    Scenario, ScenarioError, TouchdownLimits, built_in_scenario,
 };
 pub use schedule::RateSchedule;
 pub use summary::RunSummary;

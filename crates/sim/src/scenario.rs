@@ -21,6 +21,27 @@ use crate::overrides::apply_override;
 /// moderate irregular sea, with the rotor model on.
 pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../../../scenarios/default.toml");
 
+/// The scenarios shipped in `scenarios/`, by name, embedded so they run from anywhere.
+pub const BUILT_IN_SCENARIOS: &[(&str, &str)] = &[
+    ("default", DEFAULT_SCENARIO_TOML),
+    (
+        "paper-oscillating",
+        include_str!("../../../scenarios/paper-oscillating.toml"),
+    ),
+    (
+        "paper-stochastic",
+        include_str!("../../../scenarios/paper-stochastic.toml"),
+    ),
+];
+
+/// The text of the built-in scenario called `name`.
+pub fn built_in_scenario(name: &str) -> Option<&'static str> {
+    BUILT_IN_SCENARIOS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
+}
+
 /// Why a scenario could not be loaded. Each variant names where the problem is.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
@@ -492,24 +513,38 @@ impl Scenario {
         for assignment in overrides {
             apply_override(&mut table, assignment)?;
         }
-        let raw: RawScenario = serde_path_to_error::deserialize(table).map_err(|e| {
-            let key = e.path().to_string();
-            ScenarioError::Field {
-                origin: origin.to_string(),
-                key: if key == "." {
-                    "(top level)".to_string()
-                } else {
-                    key
-                },
-                message: e.inner().message().to_string(),
-            }
-        })?;
+        let raw: RawScenario =
+            serde_path_to_error::deserialize(table).map_err(|e| field_error(origin, &e))?;
         validate(raw, origin)
     }
 
     /// The built-in default scenario.
     pub fn default_scenario() -> Result<Self, ScenarioError> {
         Self::from_toml(DEFAULT_SCENARIO_TOML, "built-in default scenario", &[])
+    }
+}
+
+fn field_error(origin: &str, error: &serde_path_to_error::Error<toml::de::Error>) -> ScenarioError {
+    // Array indices as in `--set` keys: `deck.sinusoid.0`, not `deck.sinusoid[0]`.
+    let path = error.path().to_string().replace('[', ".").replace(']', "");
+    let message = error.inner().message().trim().to_string();
+    // serde reports a missing key at its parent's path; name the key itself.
+    let missing = message
+        .strip_prefix("missing field `")
+        .and_then(|rest| rest.strip_suffix('`'));
+    let (key, message) = match missing {
+        Some(field) if path == "." => (field.to_string(), "is required but missing".to_string()),
+        Some(field) => (
+            format!("{path}.{field}"),
+            "is required but missing".to_string(),
+        ),
+        None if path == "." => ("(top level)".to_string(), message),
+        None => (path, message),
+    };
+    ScenarioError::Field {
+        origin: origin.to_string(),
+        key,
+        message,
     }
 }
 
@@ -541,19 +576,34 @@ fn invalid(
         origin: origin.to_string(),
         key: key.to_string(),
         value: value.to_string(),
-        allowed: allowed.into(),
+        allowed: must_be(&allowed.into()),
+    }
+}
+
+/// Phrases an allowed range or rule as a requirement: "[0, 1] s" → "must be in [0, 1] s".
+fn must_be(allowed: &str) -> String {
+    if allowed.starts_with("must") {
+        allowed.to_string()
+    } else if allowed.starts_with('[') || allowed.starts_with('(') {
+        format!("must be in {allowed}")
+    } else {
+        format!("must be {allowed}")
     }
 }
 
 impl<T> IntoScenarioError<T> for Result<T, VehicleError> {
     fn in_scenario(self, origin: &str) -> Result<T, ScenarioError> {
         self.map_err(|e| match e {
-            VehicleError::OutOfRange { name, value, allowed } => invalid(origin, name, value, allowed),
+            VehicleError::OutOfRange {
+                name,
+                value,
+                allowed,
+            } => invalid(origin, name, value, allowed),
             VehicleError::SingularAllocation => invalid(
                 origin,
                 "vehicle.rotor_offset_forward_m",
                 "(layout)",
-                "rotor offsets must both be positive so the rotors can roll, pitch and yaw the body",
+                "must place the rotors so they can roll, pitch and yaw the body",
             ),
         })
     }
@@ -828,7 +878,7 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
             origin,
             "autopilot.min_thrust_fraction",
             autopilot.min_thrust_fraction,
-            "the minimum thrust must be below the vehicle's weight, or it cannot descend",
+            "must leave the minimum thrust below the weight, or the vehicle cannot descend",
         ));
     }
 
@@ -900,7 +950,7 @@ fn validate_deck(d: &RawDeck, origin: &str) -> Result<DeckSpec, ScenarioError> {
                         origin,
                         key,
                         "(set)",
-                        "only used with deck.motion = \"irregular-sea\"",
+                        "must be left out unless deck.motion = \"irregular-sea\"",
                     ));
                 }
             }
@@ -952,7 +1002,7 @@ fn validate_deck(d: &RawDeck, origin: &str) -> Result<DeckSpec, ScenarioError> {
                     origin,
                     "deck.sinusoid",
                     "(set)",
-                    "only used with deck.motion = \"velocity-profile\"",
+                    "must be left out unless deck.motion = \"velocity-profile\"",
                 ));
             }
             if velocity_in_world_mps.z != 0.0 {
@@ -960,7 +1010,7 @@ fn validate_deck(d: &RawDeck, origin: &str) -> Result<DeckSpec, ScenarioError> {
                     origin,
                     "deck.velocity_mps",
                     format!("{:?}", d.velocity_mps),
-                    "the down component must be 0 for an irregular sea: heave comes from the waves",
+                    "must have a down component of 0: an irregular sea heaves with its waves",
                 ));
             }
             let spectrum = JonswapSpectrum {

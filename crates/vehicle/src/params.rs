@@ -169,9 +169,9 @@ impl QuadrotorParams {
         self.rotor.validate()?;
         if self.max_collective_thrust_n() <= self.mass_kg * crate::STANDARD_GRAVITY_MPS2 {
             return Err(VehicleError::OutOfRange {
-                name: "vehicle.rotor_max_speed_radps",
-                value: self.rotor.max_speed_radps,
-                allowed: "high enough that four rotors lift more than the vehicle's weight",
+                name: "vehicle.mass_kg",
+                value: self.mass_kg,
+                allowed: "light enough that four rotors at full speed lift it (raise vehicle.rotor_max_speed_radps or the thrust coefficient otherwise)",
             });
         }
         Ok(())
@@ -212,8 +212,10 @@ mod tests {
         let err = params.validate().unwrap_err();
         assert!(err.to_string().contains("vehicle.mass_kg"), "{err}");
 
-        let mut heavy = QuadrotorParams::default();
-        heavy.mass_kg = 5.0;
+        let heavy = QuadrotorParams {
+            mass_kg: 5.0,
+            ..QuadrotorParams::default()
+        };
         let err = heavy.validate().unwrap_err();
         assert!(err.to_string().contains("lift"), "{err}");
     }

@@ -1,0 +1,209 @@
+//! `deckland land`: resolve the scenario, validate everything, run, then write the outputs.
+//! Nothing touches the output directory until the scenario and the output path are known good.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Args;
+
+use deckland_sim::{RunResult, RunSummary, Scenario, run, write_trajectory_csv};
+
+use crate::{built_in_names, input_error, plots};
+
+#[derive(Debug, Args)]
+pub struct LandArgs {
+    /// Scenario: a TOML file, or the name of a built-in scenario (`deckland scenarios` lists
+    /// them). Without it, the built-in `default` scenario runs.
+    scenario: Option<String>,
+
+    /// Output directory [default: out/<scenario name>]. Existing files of the same names are
+    /// replaced.
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+
+    /// Override a scenario value before validation: a dotted key and a TOML value, e.g.
+    /// `--set controller.k3_mps=5`, `--set vehicle.actuators=ideal`,
+    /// `--set deck.sinusoid.0.period_s=6`. Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+
+    /// Do not draw the plots (faster when sweeping parameters).
+    #[arg(long)]
+    no_plots: bool,
+}
+
+fn load_scenario(args: &LandArgs) -> anyhow::Result<Scenario> {
+    let (text, origin) = match &args.scenario {
+        None => (
+            deckland_sim::DEFAULT_SCENARIO_TOML.to_string(),
+            "built-in scenario `default`".to_string(),
+        ),
+        Some(arg) => {
+            let path = Path::new(arg);
+            if path.exists() {
+                let text = fs::read_to_string(path)
+                    .with_context(|| format!("cannot read scenario file {}", path.display()))
+                    .map_err(input_error)?;
+                (text, path.display().to_string())
+            } else if let Some(text) = deckland_sim::built_in_scenario(arg) {
+                (text.to_string(), format!("built-in scenario `{arg}`"))
+            } else {
+                return Err(input_error(anyhow::anyhow!(
+                    "`{arg}` is neither a scenario file nor a built-in scenario (built-ins: {})",
+                    built_in_names()
+                )));
+            }
+        }
+    };
+    Scenario::from_toml(&text, &origin, &args.overrides).map_err(input_error)
+}
+
+fn check_output_dir(dir: &Path) -> anyhow::Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(input_error(anyhow::anyhow!(
+            "output path {} exists and is not a directory",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Runs the command; `Ok(false)` when the run finished without landing within its limits.
+pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
+    let scenario = load_scenario(args)?;
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("out").join(&scenario.name));
+    check_output_dir(&out_dir)?;
+
+    let started = Instant::now();
+    let result = run(&scenario).context("setting up the simulation")?;
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let summary = RunSummary::new(&scenario, &result, wall_time_s);
+
+    if !result.convergence.holds() {
+        #[allow(clippy::print_stderr, reason = "warnings go to stderr")]
+        {
+            eprintln!(
+                "warning: the convergence condition k3·w_d > max|ηᵀμ| does not hold: k3·w_d = {:.3} m/s², \
+                 disturbance bound = {:.3} m/s² (margin {:+.3}). The landing is not guaranteed.",
+                result.convergence.k3_w_d_mps2,
+                result.convergence.disturbance_bound_mps2,
+                result.convergence.margin_mps2
+            );
+        }
+    }
+
+    write_outputs(&out_dir, &scenario, &result, &summary, !args.no_plots)?;
+    print_summary(&scenario, &summary, &out_dir, !args.no_plots);
+    Ok(summary.landed && summary.within_limits)
+}
+
+fn write_outputs(
+    out_dir: &Path,
+    scenario: &Scenario,
+    result: &RunResult,
+    summary: &RunSummary,
+    with_plots: bool,
+) -> anyhow::Result<()> {
+    fs::create_dir_all(out_dir)
+        .with_context(|| format!("cannot create output directory {}", out_dir.display()))?;
+    let summary_path = out_dir.join("summary.json");
+    let json = serde_json::to_string_pretty(summary).context("serialising the summary")?;
+    fs::write(&summary_path, json + "\n")
+        .with_context(|| format!("cannot write {}", summary_path.display()))?;
+
+    let csv_path = out_dir.join("trajectory.csv");
+    let file = fs::File::create(&csv_path)
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
+    write_trajectory_csv(&result.records, std::io::BufWriter::new(file))
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
+
+    if with_plots {
+        let plot_dir = out_dir.join("plots");
+        fs::create_dir_all(&plot_dir)
+            .with_context(|| format!("cannot create {}", plot_dir.display()))?;
+        plots::write_all(&plot_dir, scenario, &result.records)?;
+    }
+    Ok(())
+}
+
+#[allow(
+    clippy::print_stdout,
+    reason = "the human summary is this command's output"
+)]
+fn print_summary(scenario: &Scenario, summary: &RunSummary, out_dir: &Path, with_plots: bool) {
+    let limits = &summary.limits;
+    println!(
+        "deckland land: {} (seed {}, actuators {})",
+        scenario.name, summary.seed, summary.actuators
+    );
+    match (summary.touchdown_time_s, summary.outcome) {
+        (Some(t), _) => println!(
+            "  landed            yes, motors cut at t = {t:.2} s ({})",
+            if summary.within_limits {
+                "within limits"
+            } else {
+                "OUTSIDE LIMITS"
+            }
+        ),
+        (None, outcome) => println!("  landed            no ({outcome:?})"),
+    }
+    let row = |name: &str, value: Option<f64>, unit: &str, limit: f64| {
+        if let Some(v) = value {
+            let flag = if v.abs() <= limit {
+                ""
+            } else {
+                "  <-- over the limit"
+            };
+            println!("  {name:<17} {v:.3} {unit} (limit {limit}){flag}");
+        }
+    };
+    row(
+        "vertical speed",
+        summary.touchdown_vertical_speed_mps,
+        "m/s",
+        limits.max_vertical_speed_mps,
+    );
+    row(
+        "horizontal speed",
+        summary.touchdown_horizontal_speed_mps,
+        "m/s",
+        limits.max_horizontal_speed_mps,
+    );
+    row(
+        "lateral error",
+        summary.touchdown_lateral_error_m,
+        "m",
+        limits.max_lateral_error_m,
+    );
+    println!(
+        "  min height        {:.3} m",
+        summary.min_height_before_touchdown_m
+    );
+    println!(
+        "  theorem margin    {:+.3} m/s² (k3·w_d = {:.3} vs disturbance bound {:.3}){}",
+        summary.theorem_margin,
+        summary.k3_w_d_mps2,
+        summary.disturbance_bound_mps2,
+        if summary.theorem_condition_holds {
+            ""
+        } else {
+            "  <-- condition violated"
+        }
+    );
+    println!(
+        "  simulated         {:.1} s in {:.1} ms ({:.0}x real time)",
+        summary.simulated_time_s,
+        summary.wall_time_s * 1e3,
+        summary.real_time_factor
+    );
+    println!(
+        "  wrote             {}/{{summary.json, trajectory.csv{}}}",
+        out_dir.display(),
+        if with_plots { ", plots/" } else { "" }
+    );
+}

@@ -1,0 +1,268 @@
+//! Black-box tests of the `deckland` binary: outputs, exit codes, and bad input that must leave
+//! the output directory untouched.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail loudly on purpose"
+)]
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn deckland(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_deckland"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn stdout(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+const FIGURES: [&str; 6] = [
+    "position",
+    "centroid_q",
+    "velocity",
+    "flow_w",
+    "vertical",
+    "trajectory_3d",
+];
+
+#[test]
+fn land_on_the_default_scenario_writes_summary_trajectory_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let output = deckland(&["land", "--out", out.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    let text = stdout(&output);
+    assert!(text.contains("landed            yes"), "{text}");
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "scenario",
+        "seed",
+        "landed",
+        "touchdown_time_s",
+        "touchdown_vertical_speed_mps",
+        "touchdown_horizontal_speed_mps",
+        "touchdown_lateral_error_m",
+        "min_height_before_touchdown_m",
+        "theorem_margin",
+        "wall_time_s",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["scenario"], "default");
+    assert_eq!(summary["landed"], true);
+    assert!(summary["theorem_margin"].as_f64().unwrap() > 0.0);
+
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.starts_with("time_s,north_m,east_m,down_m,"));
+    assert!(csv.lines().count() > 1000);
+
+    for stem in FIGURES {
+        let png = out.join("plots").join(format!("{stem}.png"));
+        let decoded = image::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
+        assert!(decoded.width() >= 1000 && decoded.height() >= 300);
+        let svg = std::fs::read_to_string(out.join("plots").join(format!("{stem}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+    }
+}
+
+#[test]
+fn the_same_scenario_and_seed_give_a_bit_identical_trajectory_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let output = deckland(&[
+            "land",
+            "paper-stochastic",
+            "--no-plots",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+        assert!(!out.join("plots").exists(), "--no-plots draws nothing");
+        std::fs::read(out.join("trajectory.csv")).unwrap()
+    };
+    assert!(run("a") == run("b"));
+}
+
+#[test]
+fn a_scenario_file_path_and_overrides_are_honoured() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = format!(
+        "{}/../../scenarios/paper-oscillating.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = dir.path().join("o");
+    let output = deckland(&[
+        "land",
+        &scenario,
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "vehicle.actuators=ideal",
+        "--set",
+        "seed=9",
+    ]);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scenario"], "paper-oscillating");
+    assert_eq!(summary["seed"], 9);
+    assert_eq!(summary["actuators"], "ideal");
+}
+
+#[test]
+fn a_run_that_does_not_land_exits_3_and_still_writes_its_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let output = deckland(&[
+        "land",
+        "paper-oscillating",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "duration_s=3",
+    ]);
+    assert_eq!(output.status.code(), Some(3), "{}", stderr(&output));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["landed"], false);
+    assert_eq!(summary["outcome"], "timeout");
+}
+
+#[test]
+fn a_violated_convergence_condition_warns_but_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let output = deckland(&[
+        "land",
+        "paper-oscillating",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "controller.k3_mps=1",
+    ]);
+    assert!(
+        stderr(&output).contains("warning: the convergence condition"),
+        "{}",
+        stderr(&output)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["theorem_margin"].as_f64().unwrap() < 0.0);
+    assert_eq!(summary["theorem_condition_holds"], false);
+}
+
+fn assert_rejected(dir: &Path, args: &[&str], expected_in_error: &str) {
+    let out = dir.join("must-not-exist");
+    let mut all = args.to_vec();
+    let out_str = out.to_str().unwrap().to_string();
+    all.extend(["--out", &out_str]);
+    let output = deckland(&all);
+    let err = stderr(&output);
+    assert_eq!(output.status.code(), Some(2), "args {args:?}: {err}");
+    assert!(
+        err.contains(expected_in_error),
+        "args {args:?}: expected {expected_in_error:?} in {err}"
+    );
+    assert_eq!(
+        err.lines().filter(|l| l.starts_with("error")).count(),
+        1,
+        "one error: {err}"
+    );
+    assert!(
+        !out.exists(),
+        "args {args:?}: the output directory was created"
+    );
+}
+
+#[test]
+fn bad_input_gives_one_clear_error_exit_code_2_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let unknown = write(
+        "unknown.toml",
+        "name = \"x\"\n[controller]\nk3_mpss = 4.0\n",
+    );
+    let wrong_type = write(
+        "type.toml",
+        "name = \"x\"\n[initial]\nheight_m = \"high\"\n",
+    );
+    let syntax = write("syntax.toml", "name = \"x\"\n[initial\nheight_m = 3\n");
+    let negative = write(
+        "negative.toml",
+        "name = \"x\"\n[controller]\nk1_mps2 = -1.0\n",
+    );
+    let zero_flow = write("flow.toml", "name = \"x\"\n[controller]\nw_d_per_s = 0.0\n");
+    let cut = write("cut.toml", "name = \"x\"\n[touchdown]\nd_cut_m = 6.0\n");
+
+    assert_rejected(dir.path(), &["land", &unknown], "controller.k3_mpss");
+    assert_rejected(dir.path(), &["land", &wrong_type], "initial.height_m");
+    assert_rejected(dir.path(), &["land", &syntax], "line 2");
+    assert_rejected(dir.path(), &["land", &negative], "controller.k1_mps2");
+    assert_rejected(dir.path(), &["land", &zero_flow], "controller.w_d_per_s");
+    assert_rejected(dir.path(), &["land", &cut], "touchdown.d_cut_m");
+    assert_rejected(
+        dir.path(),
+        &["land", "--set", "controller.k2_s=-2"],
+        "controller.k2_s",
+    );
+    assert_rejected(dir.path(), &["land", "--set", "nonsense"], "--set nonsense");
+    assert_rejected(
+        dir.path(),
+        &["land", "no-such-scenario"],
+        "no-such-scenario",
+    );
+}
+
+#[test]
+fn an_output_path_that_is_a_file_is_rejected_before_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("file");
+    std::fs::write(&file, "keep me").unwrap();
+    let output = deckland(&["land", "--out", file.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("not a directory"));
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+}
+
+#[test]
+fn help_explains_the_commands_and_options() {
+    let top = stdout(&deckland(&["--help"]));
+    assert!(
+        top.contains("land") && top.contains("scenarios") && top.contains("Exit codes"),
+        "{top}"
+    );
+    let land = stdout(&deckland(&["land", "--help"]));
+    for option in ["--out", "--set", "--no-plots", "SCENARIO"] {
+        assert!(land.contains(option), "land --help lacks {option}: {land}");
+    }
+}
+
+#[test]
+fn scenarios_lists_the_built_ins_and_prints_one() {
+    let list = stdout(&deckland(&["scenarios"]));
+    for name in ["default", "paper-oscillating", "paper-stochastic"] {
+        assert!(list.contains(name), "{list}");
+    }
+    let text = stdout(&deckland(&["scenarios", "paper-oscillating"]));
+    assert!(text.contains("name = \"paper-oscillating\""));
+    assert_eq!(deckland(&["scenarios", "nope"]).status.code(), Some(2));
+}

@@ -1,0 +1,211 @@
+//! Scenario files: the shipped ones load, overrides reach every kind of value, and each kind of
+//! bad input gives one error that names the key (and the line, for syntax errors).
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail loudly on purpose"
+)]
+
+use deckland_sim::{BUILT_IN_SCENARIOS, DeckSpec, Scenario, ScenarioError, built_in_scenario};
+use deckland_vehicle::Actuation;
+
+fn load(text: &str, overrides: &[&str]) -> Result<Scenario, ScenarioError> {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Scenario::from_toml(text, "test.toml", &overrides)
+}
+
+#[test]
+fn shipped_scenarios_load_and_match_their_files_on_disk() {
+    for (name, text) in BUILT_IN_SCENARIOS {
+        let scenario = load(text, &[]).unwrap();
+        assert_eq!(&scenario.name, name);
+        let on_disk = std::fs::read_to_string(format!(
+            "{}/../../scenarios/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap();
+        assert_eq!(&on_disk, text);
+    }
+}
+
+#[test]
+fn paper_oscillating_encodes_the_papers_setup() {
+    let s = load(built_in_scenario("paper-oscillating").unwrap(), &[]).unwrap();
+    assert_eq!(
+        (s.initial.north_m, s.initial.east_m, s.initial.height_m),
+        (3.0, 3.0, 5.0)
+    );
+    assert_eq!(s.d_cut_m, 0.4);
+    let DeckSpec::VelocityProfile {
+        velocity_in_world_mps,
+        sinusoids,
+        ..
+    } = &s.deck
+    else {
+        panic!("profile expected")
+    };
+    assert_eq!(velocity_in_world_mps.as_slice(), &[-0.1, -0.1, 0.0]);
+    assert_eq!(sinusoids.len(), 1);
+    assert_eq!(
+        (sinusoids[0].amplitude_mps, sinusoids[0].period_s),
+        (0.1, 3.0)
+    );
+}
+
+#[test]
+fn a_minimal_file_takes_the_defaults() {
+    let s = load("name = \"minimal\"\n", &[]).unwrap();
+    assert_eq!(s.gains, deckland_ibvs::LandingGains::default());
+    assert_eq!(s.actuation, Actuation::Rotors);
+    assert_eq!(s.rates.physics_hz, 1000);
+    assert_eq!(s.rates.control_hz, 150);
+}
+
+#[test]
+fn overrides_reach_numbers_strings_arrays_and_array_tables() {
+    let text = built_in_scenario("paper-oscillating").unwrap();
+    let s = load(
+        text,
+        &[
+            "controller.k3_mps=5",
+            "vehicle.actuators=ideal",
+            "initial.velocity_mps=[0.5, 0.0, 0.0]",
+            "deck.sinusoid.0.period_s=6",
+            "seed=42",
+        ],
+    )
+    .unwrap();
+    assert_eq!(s.gains.k3_mps, 5.0);
+    assert_eq!(s.actuation, Actuation::IdealForce);
+    assert_eq!(s.initial.velocity_in_world_mps.x, 0.5);
+    assert_eq!(s.seed, 42);
+    let DeckSpec::VelocityProfile { sinusoids, .. } = &s.deck else {
+        panic!("profile expected")
+    };
+    assert_eq!(sinusoids[0].period_s, 6.0);
+}
+
+fn error_text(text: &str, overrides: &[&str]) -> String {
+    load(text, overrides)
+        .expect_err("this input must be rejected")
+        .to_string()
+}
+
+#[test]
+fn unknown_key_is_named() {
+    let e = error_text("name = \"x\"\n[controller]\nk3_mpss = 4.0\n", &[]);
+    assert!(
+        e.contains("`controller.k3_mpss`") && e.contains("unknown field"),
+        "{e}"
+    );
+    assert!(e.contains("k3_mps"), "the error lists the valid keys: {e}");
+}
+
+#[test]
+fn wrong_type_is_named() {
+    let e = error_text("name = \"x\"\n[initial]\nheight_m = \"high\"\n", &[]);
+    assert!(
+        e.contains("`initial.height_m`") && e.contains("invalid type"),
+        "{e}"
+    );
+}
+
+#[test]
+fn syntax_error_gives_line_and_column() {
+    let e = error_text("name = \"x\"\n\n[initial\nheight_m = 3\n", &[]);
+    assert!(e.contains("line 3"), "{e}");
+    assert!(e.starts_with("test.toml: TOML syntax error"), "{e}");
+}
+
+#[test]
+fn negative_gain_is_named_with_its_value() {
+    let e = error_text("name = \"x\"\n[controller]\nk1_mps2 = -1.0\n", &[]);
+    assert!(
+        e.contains("`controller.k1_mps2` = -1") && e.contains("positive"),
+        "{e}"
+    );
+}
+
+#[test]
+fn non_positive_desired_flow_is_rejected() {
+    for value in ["0.0", "-0.1"] {
+        let e = error_text(
+            "name = \"x\"\n",
+            &[&format!("controller.w_d_per_s={value}")],
+        );
+        assert!(e.contains("`controller.w_d_per_s`"), "{e}");
+    }
+}
+
+#[test]
+fn cut_height_above_the_start_is_rejected() {
+    let e = error_text(
+        "name = \"x\"\n[initial]\nheight_m = 3.0\n[touchdown]\nd_cut_m = 4.0\n",
+        &[],
+    );
+    assert!(
+        e.contains("`touchdown.d_cut_m` = 4") && e.contains("initial.height_m = 3"),
+        "{e}"
+    );
+}
+
+#[test]
+fn other_bad_values_name_their_keys() {
+    let cases: &[(&str, &[&str], &str)] = &[
+        ("", &[], "`name`"),
+        ("name = \"x\"\n", &["deck.motion=tsunami"], "`deck.motion`"),
+        (
+            "name = \"x\"\n",
+            &["rates.physics_hz=3000"],
+            "`rates.physics_hz`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["rates.control_hz=2000"],
+            "`rates.control_hz`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["vehicle.mass_kg=6"],
+            "`vehicle.mass_kg`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["deck.significant_wave_height_m=1"],
+            "`deck.significant_wave_height_m`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["deck.motion=irregular-sea", "deck.peak_period_s=0.1"],
+            "`deck.peak_period_s`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["deck.sinusoid.0.axis=up"],
+            "`deck.sinusoid.0.axis`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["deck.sinusoid.0.axis=down"],
+            "`deck.sinusoid.0.amplitude_mps`",
+        ),
+        ("name = \"x\"\n", &["duration_s=0"], "`duration_s`"),
+        ("name = \"a/b\"\n", &[], "`name`"),
+        (
+            "name = \"x\"\n",
+            &["initial.velocity_mps=[1, 2]"],
+            "`initial.velocity_mps`",
+        ),
+    ];
+    for (text, overrides, key) in cases {
+        let e = error_text(text, overrides);
+        assert!(e.contains(key), "expected {key} in: {e}");
+    }
+}
+
+#[test]
+fn malformed_override_is_reported_as_such() {
+    let e = error_text("name = \"x\"\n", &["controller.k3_mps"]);
+    assert!(e.starts_with("--set controller.k3_mps:"), "{e}");
+}
