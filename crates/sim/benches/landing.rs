@@ -41,12 +41,12 @@ fn paper_oscillating_rotors(bencher: divan::Bencher) {
     bench_landing(bencher, scenario("paper-oscillating", &[]));
 }
 
-/// A 40-s landing: paper-oscillating from 11.5 m instead of 5 m, rotors on.
+/// A 40-s landing: paper-oscillating from 21 m instead of 5 m, rotors on.
 #[divan::bench]
 fn paper_oscillating_rotors_40s(bencher: divan::Bencher) {
     bench_landing(
         bencher,
-        scenario("paper-oscillating", &["initial.height_m=11.5"]),
+        scenario("paper-oscillating", &["initial.height_m=21"]),
     );
 }
 

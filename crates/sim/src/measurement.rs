@@ -95,24 +95,20 @@ impl IdealMeasurement {
 
 impl MeasurementSource for IdealMeasurement {
     fn measure(&mut self, truth: &TruthSnapshot) -> VisualMeasurement {
-        let world_from_body = &truth.body.world_from_body;
-        let eta =
-            UnitVector3::new_unchecked(world_from_body.inverse_transform_vector(&Vector3::z()));
-        // q = (1/n) Σ p_i / (ηᵀp_i), p_i the spherical image of landmark i (paper section IV-E);
-        // for a level deck it equals C/d.
+        let body_from_world = truth.body.world_from_body.inverse().to_rotation_matrix();
+        let eta = UnitVector3::new_unchecked(body_from_world * Vector3::z());
+        // q = (1/n) Σ p_i / (ηᵀp_i), p_i = P_i/‖P_i‖ the spherical image of landmark i (paper
+        // section IV-E). The norm cancels, p_i/(ηᵀp_i) = P_i/(ηᵀP_i); for a level deck q = C/d.
+        let deck_in_body =
+            body_from_world * (truth.deck.position_in_world_m - truth.body.position_in_world_m);
         let mut q_sum = Vector3::zeros();
         for offset in &self.landmarks_in_deck_m {
-            let landmark_in_world = truth.deck.position_in_world_m + offset;
-            let p_in_body = world_from_body
-                .inverse_transform_vector(&(landmark_in_world - truth.body.position_in_world_m));
-            let p_unit = p_in_body / p_in_body.norm();
-            q_sum += p_unit / eta.dot(&p_unit);
+            let p_in_body = deck_in_body + body_from_world * offset;
+            q_sum += p_in_body / eta.dot(&p_in_body);
         }
         let height = truth.height_m();
         let centroid_q = q_sum / self.landmarks_in_deck_m.len() as f64;
-        let flow_w_per_s = world_from_body
-            .inverse_transform_vector(&truth.relative_velocity_in_world_mps())
-            / height;
+        let flow_w_per_s = body_from_world * truth.relative_velocity_in_world_mps() / height;
         let q_noise = self.ball_noise(self.centroid_noise_bound);
         let w_noise = self.ball_noise(self.flow_noise_bound_per_s);
         VisualMeasurement {

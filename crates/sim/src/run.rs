@@ -16,7 +16,8 @@ use deckland_ibvs::{
     ConvergenceCheck, DisturbanceBound, LandingController, TouchdownCut, convergence_condition,
 };
 use deckland_vehicle::{
-    Actuation, AttitudeThrustSetpoint, Autopilot, BodyWrench, Quadrotor, RigidBodyState, zyx_euler,
+    Actuation, AttitudeReference, AttitudeThrustSetpoint, Autopilot, BodyWrench, Quadrotor,
+    RigidBodyState, zyx_euler,
 };
 use deckland_vessel::{DeckMotion, IrregularSea, VelocityProfile};
 
@@ -190,6 +191,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     let last_tick = (scenario.duration_s * 1e9 / step_ns as f64).floor() as u64;
 
     let mut setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), yaw_reference_rad);
+    let mut attitude_reference = AttitudeReference::new(setpoint.attitude);
     let mut ideal_attitude = setpoint.attitude.world_from_body();
     let mut accel_setpoint = Vector3::zeros();
     let mut records =
@@ -242,6 +244,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 .world_from_body
                 .transform_vector(&command_in_body);
             setpoint = autopilot.setpoint_from_acceleration(&accel_setpoint, yaw_reference_rad);
+            attitude_reference = AttitudeReference::new(setpoint.attitude);
             if scenario.actuation == Actuation::IdealForce {
                 ideal_attitude = setpoint.attitude.world_from_body();
             }
@@ -254,7 +257,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
             Actuation::Rotors => {
                 let state = quadrotor.state();
                 let torque = autopilot.torque_command(
-                    &setpoint,
+                    &attitude_reference,
                     &state.world_from_body,
                     &state.angular_velocity_in_body_radps,
                 );

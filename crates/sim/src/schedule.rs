@@ -35,8 +35,11 @@ impl RateSchedule {
 }
 
 fn due_ns(index: u64, rate_hz: u64) -> u64 {
-    // u128 keeps k · 10⁹ exact for any run length.
-    (u128::from(index) * 1_000_000_000 / u128::from(rate_hz)) as u64
+    // k · 10⁹ fits in u64 for k < 1.8·10¹⁰ ticks (two days at 100 kHz); u128 beyond that.
+    match index.checked_mul(1_000_000_000) {
+        Some(product) => product / rate_hz,
+        None => (u128::from(index) * 1_000_000_000 / u128::from(rate_hz)) as u64,
+    }
 }
 
 #[cfg(test)]

@@ -20,7 +20,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::STANDARD_GRAVITY_MPS2;
 use crate::error::{VehicleError, check_range};
-use crate::frames::{EulerZyx, wrap_angle_rad};
+use crate::frames::EulerZyx;
 use crate::params::QuadrotorParams;
 
 /// PD gains of one attitude axis, as a second-order response.
@@ -148,6 +148,7 @@ pub struct Autopilot {
     inertia_diag_kgm2: Vector3<f64>,
     min_thrust_n: f64,
     max_thrust_n: f64,
+    tan_max_tilt: f64,
     kp: Vector3<f64>,
     kd: Vector3<f64>,
 }
@@ -164,6 +165,7 @@ impl Autopilot {
             inertia_diag_kgm2: vehicle.inertia_diag_kgm2,
             min_thrust_n: params.min_thrust_fraction * max_collective,
             max_thrust_n: params.max_thrust_fraction * max_collective,
+            tan_max_tilt: params.max_tilt_rad.tan(),
             kp: Vector3::new(
                 params.roll_pitch.kp(),
                 params.roll_pitch.kp(),
@@ -199,8 +201,8 @@ impl Autopilot {
         let mut u1 = -self.mass_kg * (cos_yaw * a.x + sin_yaw * a.y);
         let mut u2 = -self.mass_kg * (-sin_yaw * a.x + cos_yaw * a.y);
         let u3 = (-self.mass_kg * a.z).clamp(self.min_thrust_n, self.max_thrust_n);
-        let horizontal = u1.hypot(u2);
-        let max_horizontal = (u3 * self.params.max_tilt_rad.tan()).min(
+        let horizontal = (u1 * u1 + u2 * u2).sqrt();
+        let max_horizontal = (u3 * self.tan_max_tilt).min(
             (self.max_thrust_n * self.max_thrust_n - u3 * u3)
                 .max(0.0)
                 .sqrt(),
@@ -221,23 +223,95 @@ impl Autopilot {
         }
     }
 
-    /// Body torque `Γ = I (Kp e + Kd ė)` that drives `world_from_body` toward the setpoint.
+    /// Body torque `Γ = I (Kp e + Kd ė)` that drives `world_from_body` toward `reference`.
+    ///
+    /// This runs at the inner-loop rate, so it avoids `atan2`: the roll and yaw errors come from
+    /// the sine and cosine of the error angle, built from the rotation-matrix entries and the
+    /// reference's precomputed sine and cosine (`e = asin(sin e)` while `|e| < 90°`, which also
+    /// wraps the yaw error into (−π, π]). The result equals the plain formula on
+    /// [`crate::zyx_euler`] angles to rounding.
     pub fn torque_command(
         &self,
-        setpoint: &AttitudeThrustSetpoint,
+        reference: &AttitudeReference,
         world_from_body: &UnitQuaternion<f64>,
         angular_velocity_in_body_radps: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let (euler, euler_rates) =
-            zyx_euler_with_rates(world_from_body, angular_velocity_in_body_radps);
-        let reference = &setpoint.attitude;
+        let (w, x, y, z) = (
+            world_from_body.w,
+            world_from_body.i,
+            world_from_body.j,
+            world_from_body.k,
+        );
+        // R = Rz(ψ) Ry(θ) Rx(φ): R00 = cθ cψ, R10 = cθ sψ, R20 = −sθ, R21 = cθ sφ, R22 = cθ cφ.
+        let r00 = 1.0 - 2.0 * (y * y + z * z);
+        let r10 = 2.0 * (x * y + w * z);
+        let r20 = 2.0 * (x * z - w * y);
+        let r21 = 2.0 * (y * z + w * x);
+        let r22 = 1.0 - 2.0 * (x * x + y * y);
+        // cos θ ≥ 0 for θ in [−π/2, π/2]; plain sqrt, as the entries are bounded by 1.
+        let cos_pitch = (r21 * r21 + r22 * r22).sqrt().max(1e-9);
+        let inverse_cos_pitch = 1.0 / cos_pitch;
+        let (sin_roll, cos_roll) = (r21 * inverse_cos_pitch, r22 * inverse_cos_pitch);
+        let (sin_yaw, cos_yaw) = (r10 * inverse_cos_pitch, r00 * inverse_cos_pitch);
+        let pitch = (-r20).clamp(-1.0, 1.0).asin();
+        let angle_error = |sin_ref: f64, cos_ref: f64, sin_now: f64, cos_now: f64| {
+            let sin_error = sin_ref * cos_now - cos_ref * sin_now;
+            let cos_error = cos_ref * cos_now + sin_ref * sin_now;
+            if cos_error > 0.0 {
+                sin_error.clamp(-1.0, 1.0).asin()
+            } else {
+                sin_error.atan2(cos_error)
+            }
+        };
         let error = Vector3::new(
-            reference.roll_rad - euler.roll_rad,
-            reference.pitch_rad - euler.pitch_rad,
-            wrap_angle_rad(reference.yaw_rad - euler.yaw_rad),
+            angle_error(reference.sin_roll, reference.cos_roll, sin_roll, cos_roll),
+            reference.attitude.pitch_rad - pitch,
+            angle_error(reference.sin_yaw, reference.cos_yaw, sin_yaw, cos_yaw),
+        );
+        // Ė = Q(E) Ω.
+        let tan_pitch = -r20 * inverse_cos_pitch;
+        let (p, q, r) = (
+            angular_velocity_in_body_radps.x,
+            angular_velocity_in_body_radps.y,
+            angular_velocity_in_body_radps.z,
+        );
+        let euler_rates = Vector3::new(
+            p + (q * sin_roll + r * cos_roll) * tan_pitch,
+            q * cos_roll - r * sin_roll,
+            (q * sin_roll + r * cos_roll) * inverse_cos_pitch,
         );
         let command = self.kp.component_mul(&error) - self.kd.component_mul(&euler_rates);
         self.inertia_diag_kgm2.component_mul(&command)
+    }
+}
+
+/// An attitude reference with the trigonometry the inner loop needs done once per update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeReference {
+    attitude: EulerZyx,
+    sin_roll: f64,
+    cos_roll: f64,
+    sin_yaw: f64,
+    cos_yaw: f64,
+}
+
+impl AttitudeReference {
+    /// Prepares `attitude` for [`Autopilot::torque_command`].
+    pub fn new(attitude: EulerZyx) -> Self {
+        let (sin_roll, cos_roll) = attitude.roll_rad.sin_cos();
+        let (sin_yaw, cos_yaw) = attitude.yaw_rad.sin_cos();
+        Self {
+            attitude,
+            sin_roll,
+            cos_roll,
+            sin_yaw,
+            cos_yaw,
+        }
+    }
+
+    /// The reference angles.
+    pub fn attitude(&self) -> &EulerZyx {
+        &self.attitude
     }
 }
 
@@ -248,49 +322,10 @@ pub fn acceleration_from_setpoint(mass_kg: f64, setpoint: &AttitudeThrustSetpoin
     Vector3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2) - body_z_in_world * (setpoint.thrust_n / mass_kg)
 }
 
-/// ZYX angles and their rates from the quaternion, with the trigonometric terms of `Q(E)` read
-/// off the rotation matrix instead of recomputed (this runs at the inner-loop rate).
-fn zyx_euler_with_rates(
-    world_from_body: &UnitQuaternion<f64>,
-    angular_velocity_in_body_radps: &Vector3<f64>,
-) -> (EulerZyx, Vector3<f64>) {
-    let (w, x, y, z) = (
-        world_from_body.w,
-        world_from_body.i,
-        world_from_body.j,
-        world_from_body.k,
-    );
-    let r00 = 1.0 - 2.0 * (y * y + z * z);
-    let r10 = 2.0 * (x * y + w * z);
-    let r20 = 2.0 * (x * z - w * y);
-    let r21 = 2.0 * (y * z + w * x);
-    let r22 = 1.0 - 2.0 * (x * x + y * y);
-    let euler = EulerZyx {
-        roll_rad: r21.atan2(r22),
-        pitch_rad: (-r20).clamp(-1.0, 1.0).asin(),
-        yaw_rad: r10.atan2(r00),
-    };
-    // cos θ ≥ 0 for θ in [−π/2, π/2]; R21 = cos θ sin φ, R22 = cos θ cos φ, R20 = −sin θ.
-    let cos_pitch = r21.hypot(r22).max(1e-9);
-    let (sin_roll, cos_roll) = (r21 / cos_pitch, r22 / cos_pitch);
-    let tan_pitch = -r20 / cos_pitch;
-    let (p, q, r) = (
-        angular_velocity_in_body_radps.x,
-        angular_velocity_in_body_radps.y,
-        angular_velocity_in_body_radps.z,
-    );
-    let rates = Vector3::new(
-        p + (q * sin_roll + r * cos_roll) * tan_pitch,
-        q * cos_roll - r * sin_roll,
-        (q * sin_roll + r * cos_roll) / cos_pitch,
-    );
-    (euler, rates)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frames::{euler_rates_zyx, zyx_euler};
+    use crate::frames::{euler_rates_zyx, wrap_angle_rad, zyx_euler};
     use crate::quadrotor::Quadrotor;
     use crate::rigid_body::{BodyWrench, RigidBodyState};
     use approx::assert_relative_eq;
@@ -351,20 +386,43 @@ mod tests {
         );
     }
 
-    #[test]
-    fn fused_euler_rates_match_the_reference_functions() {
-        let euler = EulerZyx {
-            roll_rad: -0.4,
-            pitch_rad: 0.6,
-            yaw_rad: -2.0,
-        };
-        let omega = Vector3::new(0.3, -1.2, 0.8);
-        let (fused, rates) = zyx_euler_with_rates(&euler.world_from_body(), &omega);
-        let reference = zyx_euler(&euler.world_from_body());
-        assert_relative_eq!(fused.roll_rad, reference.roll_rad, epsilon = 1e-12);
-        assert_relative_eq!(fused.pitch_rad, reference.pitch_rad, epsilon = 1e-12);
-        assert_relative_eq!(fused.yaw_rad, reference.yaw_rad, epsilon = 1e-12);
-        assert_relative_eq!(rates, euler_rates_zyx(&reference, &omega), epsilon = 1e-12);
+    /// The plain formula: Euler angles by `atan2`/`asin`, wrapped yaw error, `Ė = Q(E) Ω`.
+    fn reference_torque(
+        ap: &Autopilot,
+        reference: &EulerZyx,
+        attitude: &EulerZyx,
+        omega: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let now = zyx_euler(&attitude.world_from_body());
+        let error = Vector3::new(
+            reference.roll_rad - now.roll_rad,
+            reference.pitch_rad - now.pitch_rad,
+            wrap_angle_rad(reference.yaw_rad - now.yaw_rad),
+        );
+        let command =
+            ap.kp.component_mul(&error) - ap.kd.component_mul(&euler_rates_zyx(&now, omega));
+        ap.inertia_diag_kgm2.component_mul(&command)
+    }
+
+    proptest! {
+        #[test]
+        fn fast_torque_command_matches_the_plain_formula(
+            roll in -1.2f64..1.2, pitch in -1.2f64..1.2, yaw in -3.14f64..3.14,
+            d_roll in -1.5f64..1.5, d_pitch in -0.5f64..0.5, d_yaw in -3.14f64..3.14,
+            p in -3.0f64..3.0, q in -3.0f64..3.0, r in -3.0f64..3.0,
+        ) {
+            let ap = autopilot();
+            let attitude = EulerZyx { roll_rad: roll, pitch_rad: pitch, yaw_rad: yaw };
+            let reference = EulerZyx {
+                roll_rad: wrap_angle_rad(roll + d_roll),
+                pitch_rad: (pitch + d_pitch).clamp(-1.5, 1.5),
+                yaw_rad: wrap_angle_rad(yaw + d_yaw),
+            };
+            let omega = Vector3::new(p, q, r);
+            let fast = ap.torque_command(&AttitudeReference::new(reference), &attitude.world_from_body(), &omega);
+            let plain = reference_torque(&ap, &reference, &attitude, &omega);
+            prop_assert!((fast - plain).norm() < 1e-9 * (1.0 + plain.norm()), "fast {fast:?} plain {plain:?}");
+        }
     }
 
     /// The attitude loop with the rotor model tracks a 10° roll step like the second-order
@@ -388,12 +446,13 @@ mod tests {
                 yaw_rad: 0.0,
             },
         };
+        let reference = AttitudeReference::new(setpoint.attitude);
         let mut peak: f64 = 0.0;
         let mut settled_at = None;
         for k in 0..1000 {
             let state = *quad.state();
             let torque = ap.torque_command(
-                &setpoint,
+                &reference,
                 &state.world_from_body,
                 &state.angular_velocity_in_body_radps,
             );

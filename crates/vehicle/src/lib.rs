@@ -26,7 +26,8 @@ mod quadrotor;
 mod rigid_body;
 
 pub use autopilot::{
-    AttitudeGains, AttitudeThrustSetpoint, Autopilot, AutopilotParams, acceleration_from_setpoint,
+    AttitudeGains, AttitudeReference, AttitudeThrustSetpoint, Autopilot, AutopilotParams,
+    acceleration_from_setpoint,
 };
 pub use error::VehicleError;
 pub use frames::{EulerZyx, STANDARD_GRAVITY_MPS2, euler_rates_zyx, wrap_angle_rad, zyx_euler};

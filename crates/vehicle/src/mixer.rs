@@ -115,9 +115,12 @@ impl Mixer {
 fn largest_feasible_scale(base: &[f64; 4], delta: &[f64; 4], hi: f64) -> f64 {
     let mut scale: f64 = 1.0;
     for (b, d) in base.iter().zip(delta) {
-        if *d > 0.0 {
+        // Divide only for rotors that the full delta would push out of range (the common,
+        // unsaturated case does no division at all).
+        let end = b + d;
+        if end > hi {
             scale = scale.min((hi - b) / d);
-        } else if *d < 0.0 {
+        } else if end < 0.0 {
             scale = scale.min(-b / d);
         }
     }

@@ -39,6 +39,10 @@ pub struct Quadrotor {
     mixer: Mixer,
     body: RigidBodyState,
     rotor_speeds_radps: [f64; 4],
+    /// The wrench at `rotor_speeds_radps`, kept so each step evaluates it once.
+    wrench: BodyWrench,
+    /// `1/k_f`, for the speed that gives a thrust.
+    inverse_thrust_coefficient: f64,
     step_s: f64,
     decay: LagDecay,
 }
@@ -60,16 +64,19 @@ impl Quadrotor {
             half_down: (-0.5 * step_s / rotor.time_constant_down_s).exp(),
             full_down: (-step_s / rotor.time_constant_down_s).exp(),
         };
+        let inverse_thrust_coefficient = 1.0 / rotor.thrust_coefficient_n_per_radps2;
         let mut quadrotor = Self {
             params,
             mixer,
             body,
             rotor_speeds_radps: [0.0; 4],
+            wrench: BodyWrench::default(),
+            inverse_thrust_coefficient,
             step_s,
             decay,
         };
-        quadrotor.rotor_speeds_radps =
-            [quadrotor.speed_for_thrust(quadrotor.params.weight_n() / 4.0); 4];
+        quadrotor
+            .set_rotor_speeds([quadrotor.speed_for_thrust(quadrotor.params.weight_n() / 4.0); 4]);
         Ok(quadrotor)
     }
 
@@ -106,12 +113,18 @@ impl Quadrotor {
 
     /// The wrench the rotors produce right now.
     pub fn current_wrench(&self) -> BodyWrench {
-        self.mixer
-            .wrench_from_rotor_thrusts(&self.rotor_thrusts_n())
+        self.wrench
+    }
+
+    fn set_rotor_speeds(&mut self, speeds_radps: [f64; 4]) {
+        self.rotor_speeds_radps = speeds_radps;
+        self.wrench = self
+            .mixer
+            .wrench_from_rotor_thrusts(&self.rotor_thrusts_n());
     }
 
     fn speed_for_thrust(&self, thrust_n: f64) -> f64 {
-        (thrust_n.max(0.0) / self.params.rotor.thrust_coefficient_n_per_radps2)
+        (thrust_n.max(0.0) * self.inverse_thrust_coefficient)
             .sqrt()
             .min(self.params.rotor.max_speed_radps)
     }
@@ -149,10 +162,11 @@ impl Quadrotor {
             full[i] = command + (now - command) * decay_full;
         }
         let thrusts = |speeds: &[f64; 4]| speeds.map(|w| k_f * w * w);
+        let end_wrench = self.mixer.wrench_from_rotor_thrusts(&thrusts(&full));
         let wrenches = [
-            self.current_wrench(),
+            self.wrench,
             self.mixer.wrench_from_rotor_thrusts(&thrusts(&half)),
-            self.mixer.wrench_from_rotor_thrusts(&thrusts(&full)),
+            end_wrench,
         ];
         self.body = rk4_step(
             &self.body,
@@ -163,6 +177,7 @@ impl Quadrotor {
             disturbance_force_in_world_n,
         );
         self.rotor_speeds_radps = full;
+        self.wrench = end_wrench;
     }
 
     /// Advances one step with ideal actuation: the attitude is set to `world_from_body`, the
@@ -188,7 +203,7 @@ impl Quadrotor {
             disturbance_force_in_world_n,
         );
         // Keep the rotor state consistent for telemetry: the thrust shared evenly.
-        self.rotor_speeds_radps = [self.speed_for_thrust(thrust_n / 4.0); 4];
+        self.set_rotor_speeds([self.speed_for_thrust(thrust_n / 4.0); 4]);
     }
 }
 

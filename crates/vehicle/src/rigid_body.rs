@@ -87,31 +87,47 @@ impl Stage {
     }
 }
 
+/// Per-step constants of the right-hand side, so the stages multiply instead of divide.
+struct RateConstants {
+    inverse_mass_per_kg: f64,
+    /// `(I_z − I_y)/I_x, (I_x − I_z)/I_y, (I_y − I_x)/I_z`: Euler's equations for a diagonal
+    /// inertia, `Ω̇ = I⁻¹Γ − (c_x q r, c_y r p, c_z p q)`.
+    gyroscopic: Vector3<f64>,
+    inverse_inertia_diag: Vector3<f64>,
+}
+
 /// Time derivative of the state under a wrench and a world-frame disturbance force.
+/// `angular_acceleration_from_torque` is `I⁻¹Γ` for the stage's wrench.
 #[inline]
 fn rate(
     stage: &Stage,
-    wrench: &BodyWrench,
+    thrust_n: f64,
+    angular_acceleration_from_torque: &Vector3<f64>,
     disturbance_force_in_world_n: &Vector3<f64>,
-    mass_kg: f64,
-    inertia_diag_kgm2: &Vector3<f64>,
+    constants: &RateConstants,
 ) -> Stage {
     let q = &stage.attitude;
     let (w, x, y, z) = (q.w, q.i, q.j, q.k);
-    // Third column of R (body z in world), valid for a non-unit quaternion: divide by |q|².
-    let inv_norm_sq = 1.0 / q.norm_squared();
+    // Third column of R (body z in world). Inside a step the quaternion leaves the unit sphere
+    // by O(h²); using the unit-quaternion formula there is still a consistent fourth-order
+    // scheme (the exact solution keeps |q| = 1), and saves a division per stage.
     let body_z_in_world = Vector3::new(
         2.0 * (x * z + w * y),
         2.0 * (y * z - w * x),
         w * w - x * x - y * y + z * z,
-    ) * inv_norm_sq;
+    );
     let acceleration = Vector3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2)
-        + (disturbance_force_in_world_n - body_z_in_world * wrench.thrust_n) / mass_kg;
+        + (disturbance_force_in_world_n - body_z_in_world * thrust_n)
+            * constants.inverse_mass_per_kg;
 
     let omega = &stage.angular_velocity;
-    let inertia_omega = inertia_diag_kgm2.component_mul(omega);
-    let angular_acceleration =
-        (wrench.torque_in_body_nm - omega.cross(&inertia_omega)).component_div(inertia_diag_kgm2);
+    let c = &constants.gyroscopic;
+    let angular_acceleration = angular_acceleration_from_torque
+        - Vector3::new(
+            c.x * omega.y * omega.z,
+            c.y * omega.z * omega.x,
+            c.z * omega.x * omega.y,
+        );
 
     Stage {
         position: stage.velocity,
@@ -137,19 +153,35 @@ pub fn rk4_step(
 ) -> RigidBodyState {
     let h = step_s;
     let x0 = Stage::from_state(state);
-    let f = |s: &Stage, w: &BodyWrench| {
+    // Divisions once per step, off the stages' critical path.
+    let i = inertia_diag_kgm2;
+    let inverse_inertia_diag = i.map(|v| 1.0 / v);
+    let constants = RateConstants {
+        inverse_mass_per_kg: 1.0 / mass_kg,
+        gyroscopic: Vector3::new(
+            (i.z - i.y) * inverse_inertia_diag.x,
+            (i.x - i.z) * inverse_inertia_diag.y,
+            (i.y - i.x) * inverse_inertia_diag.z,
+        ),
+        inverse_inertia_diag,
+    };
+    let from_torque = wrenches.map(|w| {
+        w.torque_in_body_nm
+            .component_mul(&constants.inverse_inertia_diag)
+    });
+    let f = |s: &Stage, stage: usize| {
         rate(
             s,
-            w,
+            wrenches[stage].thrust_n,
+            &from_torque[stage],
             disturbance_force_in_world_n,
-            mass_kg,
-            inertia_diag_kgm2,
+            &constants,
         )
     };
-    let k1 = f(&x0, &wrenches[0]);
-    let k2 = f(&x0.advanced(&k1, 0.5 * h), &wrenches[1]);
-    let k3 = f(&x0.advanced(&k2, 0.5 * h), &wrenches[1]);
-    let k4 = f(&x0.advanced(&k3, h), &wrenches[2]);
+    let k1 = f(&x0, 0);
+    let k2 = f(&x0.advanced(&k1, 0.5 * h), 1);
+    let k3 = f(&x0.advanced(&k2, 0.5 * h), 1);
+    let k4 = f(&x0.advanced(&k3, h), 2);
     let sixth = h / 6.0;
     let combine = |a: Vector3<f64>, b, c, d| a + b * 2.0 + c * 2.0 + d;
     RigidBodyState {
@@ -157,10 +189,13 @@ pub fn rk4_step(
             + combine(k1.position, k2.position, k3.position, k4.position) * sixth,
         velocity_in_world_mps: x0.velocity
             + combine(k1.velocity, k2.velocity, k3.velocity, k4.velocity) * sixth,
-        world_from_body: UnitQuaternion::new_normalize(
-            x0.attitude
-                + (k1.attitude + k2.attitude * 2.0 + k3.attitude * 2.0 + k4.attitude) * sixth,
-        ),
+        world_from_body: {
+            let q = x0.attitude
+                + (k1.attitude + k2.attitude * 2.0 + k3.attitude * 2.0 + k4.attitude) * sixth;
+            // One Newton step of 1/√(|q|²) from 1: |q|² − 1 is O(1e-12) after a step, so this
+            // is exact to rounding and keeps a square root and a division off the critical path.
+            UnitQuaternion::new_unchecked(q * (1.5 - 0.5 * q.norm_squared()))
+        },
         angular_velocity_in_body_radps: x0.angular_velocity
             + combine(
                 k1.angular_velocity,
