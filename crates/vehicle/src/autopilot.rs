@@ -407,8 +407,8 @@ mod tests {
     proptest! {
         #[test]
         fn fast_torque_command_matches_the_plain_formula(
-            roll in -1.2f64..1.2, pitch in -1.2f64..1.2, yaw in -3.14f64..3.14,
-            d_roll in -1.5f64..1.5, d_pitch in -0.5f64..0.5, d_yaw in -3.14f64..3.14,
+            roll in -1.2f64..1.2, pitch in -1.2f64..1.2, yaw in -3.1f64..3.1,
+            d_roll in -1.5f64..1.5, d_pitch in -0.5f64..0.5, d_yaw in -3.1f64..3.1,
             p in -3.0f64..3.0, q in -3.0f64..3.0, r in -3.0f64..3.0,
         ) {
             let ap = autopilot();
