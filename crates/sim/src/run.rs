@@ -184,7 +184,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     body.world_from_body = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_reference_rad);
 
     let step_ns = scenario.rates.physics_step_ns();
-    let step_s = step_ns as f64 * 1e-9;
+    let step_s = step_ns as f64 / 1e9;
     let mut quadrotor = Quadrotor::new(scenario.vehicle.clone(), body, step_s)?;
     let disturbance = scenario.disturbance_force_in_world_n;
     let mut schedule = RateSchedule::new(scenario.rates.control_hz);
@@ -207,7 +207,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
             let truth = TruthSnapshot {
                 time_ns,
                 body: *quadrotor.state(),
-                deck: deck.state_at(time_ns as f64 * 1e-9),
+                deck: deck.state_at(time_ns as f64 / 1e9),
             };
             let height = truth.height_m();
             min_height = min_height.min(height);
@@ -284,7 +284,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
         within_limits,
         min_height_before_touchdown_m: min_height,
         convergence,
-        simulated_time_s: time_ns as f64 * 1e-9,
+        simulated_time_s: time_ns as f64 / 1e9,
         records,
     })
 }
@@ -292,7 +292,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
 fn touchdown_report(truth: &TruthSnapshot) -> TouchdownReport {
     let relative = truth.relative_velocity_in_world_mps();
     TouchdownReport {
-        time_s: truth.time_ns as f64 * 1e-9,
+        time_s: truth.time_ns as f64 / 1e9,
         height_m: truth.height_m(),
         vertical_speed_mps: relative.z,
         horizontal_speed_mps: relative.xy().norm(),
@@ -315,7 +315,7 @@ fn make_record(
         .inverse_transform_vector(&truth.relative_velocity_in_world_mps())
         / truth.height_m();
     TelemetryRecord {
-        time_s: truth.time_ns as f64 * 1e-9,
+        time_s: truth.time_ns as f64 / 1e9,
         north_m: body.position_in_world_m.x,
         east_m: body.position_in_world_m.y,
         down_m: body.position_in_world_m.z,
