@@ -16,8 +16,8 @@ use deckland_ibvs::{
     ConvergenceCheck, DisturbanceBound, LandingController, TouchdownCut, convergence_condition,
 };
 use deckland_vehicle::{
-    Actuation, AttitudeReference, AttitudeThrustSetpoint, Autopilot, BodyWrench, Quadrotor,
-    RigidBodyState, zyx_euler,
+    Actuation, AttitudeThrustSetpoint, Autopilot, BodyWrench, Heading, Quadrotor, RigidBodyState,
+    zyx_euler,
 };
 use deckland_vessel::{DeckMotion, IrregularSea, VelocityProfile};
 
@@ -176,6 +176,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     let initial = &scenario.initial;
     let deck_at_start = deck.state_at(0.0);
     let yaw_reference_rad = initial.yaw_rad;
+    let heading = Heading::new(yaw_reference_rad);
     let mut body = RigidBodyState::at_rest(
         deck_at_start.position_in_world_m
             + Vector3::new(initial.north_m, initial.east_m, -initial.height_m),
@@ -190,8 +191,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     let mut schedule = RateSchedule::new(scenario.rates.control_hz);
     let last_tick = (scenario.duration_s * 1e9 / step_ns as f64).floor() as u64;
 
-    let mut setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), yaw_reference_rad);
-    let mut attitude_reference = AttitudeReference::new(setpoint.attitude);
+    let mut setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), &heading);
     let mut ideal_attitude = setpoint.attitude.world_from_body();
     let mut accel_setpoint = Vector3::zeros();
     let mut records =
@@ -243,8 +243,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 .body
                 .world_from_body
                 .transform_vector(&command_in_body);
-            setpoint = autopilot.setpoint_from_acceleration(&accel_setpoint, yaw_reference_rad);
-            attitude_reference = AttitudeReference::new(setpoint.attitude);
+            setpoint = autopilot.setpoint_from_acceleration(&accel_setpoint, &heading);
             if scenario.actuation == Actuation::IdealForce {
                 ideal_attitude = setpoint.attitude.world_from_body();
             }
@@ -257,7 +256,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
             Actuation::Rotors => {
                 let state = quadrotor.state();
                 let torque = autopilot.torque_command(
-                    &attitude_reference,
+                    &setpoint.attitude,
                     &state.world_from_body,
                     &state.angular_velocity_in_body_radps,
                 );
@@ -348,8 +347,8 @@ fn make_record(
         accel_setpoint_east_mps2: accel_setpoint.y,
         accel_setpoint_down_mps2: accel_setpoint.z,
         thrust_setpoint_n: setpoint.thrust_n,
-        roll_setpoint_rad: setpoint.attitude.roll_rad,
-        pitch_setpoint_rad: setpoint.attitude.pitch_rad,
+        roll_setpoint_rad: setpoint.attitude.angles().roll_rad,
+        pitch_setpoint_rad: setpoint.attitude.angles().pitch_rad,
         thrust_n: wrench.thrust_n,
         motors_cut,
     }

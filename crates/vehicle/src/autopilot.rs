@@ -20,7 +20,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::STANDARD_GRAVITY_MPS2;
 use crate::error::{VehicleError, check_range};
-use crate::frames::EulerZyx;
+use crate::frames::{EulerZyx, Heading};
 use crate::params::QuadrotorParams;
 
 /// PD gains of one attitude axis, as a second-order response.
@@ -136,8 +136,8 @@ impl AutopilotParams {
 pub struct AttitudeThrustSetpoint {
     /// Collective thrust (N).
     pub thrust_n: f64,
-    /// Attitude reference.
-    pub attitude: EulerZyx,
+    /// Attitude reference, with the trigonometry the inner loop needs.
+    pub attitude: AttitudeReference,
 }
 
 /// The inner loop of a given vehicle.
@@ -193,9 +193,10 @@ impl Autopilot {
     pub fn setpoint_from_acceleration(
         &self,
         acceleration_in_world_mps2: &Vector3<f64>,
-        yaw_rad: f64,
+        heading: &Heading,
     ) -> AttitudeThrustSetpoint {
-        let (sin_yaw, cos_yaw) = yaw_rad.sin_cos();
+        let (sin_yaw, cos_yaw) = heading.sin_cos();
+        let yaw_rad = heading.yaw_rad();
         let a = acceleration_in_world_mps2 - Vector3::new(0.0, 0.0, STANDARD_GRAVITY_MPS2);
         // u* = −m Rz(ψ)ᵀ a.
         let mut u1 = -self.mass_kg * (cos_yaw * a.x + sin_yaw * a.y);
@@ -213,12 +214,24 @@ impl Autopilot {
             u2 *= scale;
         }
         let thrust_n = (u1 * u1 + u2 * u2 + u3 * u3).sqrt();
+        // u* = T (sθ cφ, −sφ, cθ cφ): sin φ and cos φ (≥ 0) come straight from u*, and with
+        // u*_3 > 0 (the thrust floor) θ = atan2(u*_1, u*_3) = asin(u*_1 / √(u*_1² + u*_3²)).
+        let sin_roll = (-u2 / thrust_n).clamp(-1.0, 1.0);
+        let pitch_plane = (u1 * u1 + u3 * u3).sqrt();
+        let cos_roll = pitch_plane / thrust_n;
+        let pitch_rad = (u1 / pitch_plane).clamp(-1.0, 1.0).asin();
         AttitudeThrustSetpoint {
             thrust_n,
-            attitude: EulerZyx {
-                roll_rad: (-u2 / thrust_n).clamp(-1.0, 1.0).asin(),
-                pitch_rad: u1.atan2(u3),
-                yaw_rad,
+            attitude: AttitudeReference {
+                angles: EulerZyx {
+                    roll_rad: sin_roll.asin(),
+                    pitch_rad,
+                    yaw_rad,
+                },
+                sin_roll,
+                cos_roll,
+                sin_yaw,
+                cos_yaw,
             },
         }
     }
@@ -265,7 +278,7 @@ impl Autopilot {
         };
         let error = Vector3::new(
             angle_error(reference.sin_roll, reference.cos_roll, sin_roll, cos_roll),
-            reference.attitude.pitch_rad - pitch,
+            reference.angles.pitch_rad - pitch,
             angle_error(reference.sin_yaw, reference.cos_yaw, sin_yaw, cos_yaw),
         );
         // Ė = Q(E) Ω.
@@ -288,7 +301,7 @@ impl Autopilot {
 /// An attitude reference with the trigonometry the inner loop needs done once per update.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeReference {
-    attitude: EulerZyx,
+    angles: EulerZyx,
     sin_roll: f64,
     cos_roll: f64,
     sin_yaw: f64,
@@ -296,12 +309,12 @@ pub struct AttitudeReference {
 }
 
 impl AttitudeReference {
-    /// Prepares `attitude` for [`Autopilot::torque_command`].
-    pub fn new(attitude: EulerZyx) -> Self {
-        let (sin_roll, cos_roll) = attitude.roll_rad.sin_cos();
-        let (sin_yaw, cos_yaw) = attitude.yaw_rad.sin_cos();
+    /// Prepares `angles` for [`Autopilot::torque_command`].
+    pub fn new(angles: EulerZyx) -> Self {
+        let (sin_roll, cos_roll) = angles.roll_rad.sin_cos();
+        let (sin_yaw, cos_yaw) = angles.yaw_rad.sin_cos();
         Self {
-            attitude,
+            angles,
             sin_roll,
             cos_roll,
             sin_yaw,
@@ -310,8 +323,13 @@ impl AttitudeReference {
     }
 
     /// The reference angles.
-    pub fn attitude(&self) -> &EulerZyx {
-        &self.attitude
+    pub fn angles(&self) -> &EulerZyx {
+        &self.angles
+    }
+
+    /// The reference as a rotation, `world_from_body`.
+    pub fn world_from_body(&self) -> UnitQuaternion<f64> {
+        self.angles.world_from_body()
     }
 }
 
@@ -342,8 +360,18 @@ mod tests {
         ) {
             let ap = autopilot();
             let u_f = Vector3::new(ax, ay, az);
-            let setpoint = ap.setpoint_from_acceleration(&u_f, yaw);
+            let setpoint = ap.setpoint_from_acceleration(&u_f, &Heading::new(yaw));
             let back = acceleration_from_setpoint(QuadrotorParams::default().mass_kg, &setpoint);
+            // The reference's trigonometry, read off u*, matches the angles it carries.
+            let rebuilt = AttitudeReference::new(*setpoint.attitude.angles());
+            for (a, b) in [
+                (rebuilt.sin_roll, setpoint.attitude.sin_roll),
+                (rebuilt.cos_roll, setpoint.attitude.cos_roll),
+                (rebuilt.sin_yaw, setpoint.attitude.sin_yaw),
+                (rebuilt.cos_yaw, setpoint.attitude.cos_yaw),
+            ] {
+                prop_assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+            }
             prop_assert!((back - u_f).norm() < 1e-9, "u_f {u_f:?} back {back:?}");
         }
 
@@ -353,7 +381,7 @@ mod tests {
         ) {
             let ap = autopilot();
             let vehicle = QuadrotorParams::default();
-            let setpoint = ap.setpoint_from_acceleration(&Vector3::new(ax, ay, az), yaw);
+            let setpoint = ap.setpoint_from_acceleration(&Vector3::new(ax, ay, az), &Heading::new(yaw));
             let body_z = setpoint.attitude.world_from_body() * Vector3::z();
             let tilt = body_z.z.clamp(-1.0, 1.0).acos();
             prop_assert!(tilt <= ap.params().max_tilt_rad + 1e-9, "tilt {tilt}");
@@ -364,24 +392,27 @@ mod tests {
 
     #[test]
     fn hover_needs_weight_and_level_attitude() {
-        let setpoint = autopilot().setpoint_from_acceleration(&Vector3::zeros(), 0.7);
+        let setpoint =
+            autopilot().setpoint_from_acceleration(&Vector3::zeros(), &Heading::new(0.7));
         assert_relative_eq!(
             setpoint.thrust_n,
             QuadrotorParams::default().weight_n(),
             epsilon = 1e-12
         );
-        assert_relative_eq!(setpoint.attitude.roll_rad, 0.0, epsilon = 1e-12);
-        assert_relative_eq!(setpoint.attitude.pitch_rad, 0.0, epsilon = 1e-12);
-        assert_relative_eq!(setpoint.attitude.yaw_rad, 0.7, epsilon = 1e-12);
+        assert_relative_eq!(setpoint.attitude.angles().roll_rad, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(setpoint.attitude.angles().pitch_rad, 0.0, epsilon = 1e-12);
+        assert_relative_eq!(setpoint.attitude.angles().yaw_rad, 0.7, epsilon = 1e-12);
     }
 
     #[test]
     fn accelerating_north_pitches_nose_down() {
-        let setpoint = autopilot().setpoint_from_acceleration(&Vector3::new(1.0, 0.0, 0.0), 0.0);
-        assert!(setpoint.attitude.pitch_rad < 0.0);
-        let setpoint = autopilot().setpoint_from_acceleration(&Vector3::new(0.0, 1.0, 0.0), 0.0);
+        let setpoint = autopilot()
+            .setpoint_from_acceleration(&Vector3::new(1.0, 0.0, 0.0), &Heading::new(0.0));
+        assert!(setpoint.attitude.angles().pitch_rad < 0.0);
+        let setpoint = autopilot()
+            .setpoint_from_acceleration(&Vector3::new(0.0, 1.0, 0.0), &Heading::new(0.0));
         assert!(
-            setpoint.attitude.roll_rad > 0.0,
+            setpoint.attitude.angles().roll_rad > 0.0,
             "accelerating east rolls right"
         );
     }
@@ -440,13 +471,13 @@ mod tests {
         let step = 10f64.to_radians();
         let setpoint = AttitudeThrustSetpoint {
             thrust_n: vehicle.weight_n() / step.cos(),
-            attitude: EulerZyx {
+            attitude: AttitudeReference::new(EulerZyx {
                 roll_rad: step,
                 pitch_rad: 0.0,
                 yaw_rad: 0.0,
-            },
+            }),
         };
-        let reference = AttitudeReference::new(setpoint.attitude);
+        let reference = setpoint.attitude;
         let mut peak: f64 = 0.0;
         let mut settled_at = None;
         for k in 0..1000 {

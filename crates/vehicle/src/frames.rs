@@ -29,6 +29,37 @@ impl EulerZyx {
     }
 }
 
+/// A heading (yaw) with its sine and cosine worked out once: the outer loop holds one heading
+/// for a whole landing and asks for a setpoint at every tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Heading {
+    yaw_rad: f64,
+    sin_yaw: f64,
+    cos_yaw: f64,
+}
+
+impl Heading {
+    /// The heading `yaw_rad` (rad, from north toward east).
+    pub fn new(yaw_rad: f64) -> Self {
+        let (sin_yaw, cos_yaw) = yaw_rad.sin_cos();
+        Self {
+            yaw_rad,
+            sin_yaw,
+            cos_yaw,
+        }
+    }
+
+    /// Yaw ψ (rad).
+    pub fn yaw_rad(&self) -> f64 {
+        self.yaw_rad
+    }
+
+    /// `(sin ψ, cos ψ)`.
+    pub fn sin_cos(&self) -> (f64, f64) {
+        (self.sin_yaw, self.cos_yaw)
+    }
+}
+
 /// ZYX Euler angles of `world_from_body`; pitch is in [−π/2, π/2], roll and yaw in (−π, π].
 pub fn zyx_euler(world_from_body: &UnitQuaternion<f64>) -> EulerZyx {
     let (w, x, y, z) = (

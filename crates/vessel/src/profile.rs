@@ -55,6 +55,9 @@ pub struct VelocityProfile {
     initial_position_in_world_m: Vector3<f64>,
     constant_velocity_in_world_mps: Vector3<f64>,
     sinusoids: Vec<Sinusoid>,
+    /// Per sinusoid: ω and the position offset `A cos(φ)/ω` that makes the position start at
+    /// `initial_position_in_world_m` (worked out once; the simulator asks at every tick).
+    precomputed: Vec<(f64, f64)>,
 }
 
 impl VelocityProfile {
@@ -99,10 +102,18 @@ impl VelocityProfile {
                 "finite",
             )?;
         }
+        let precomputed = sinusoids
+            .iter()
+            .map(|s| {
+                let omega = s.angular_frequency_radps();
+                (omega, s.amplitude_mps * s.phase_rad.cos() / omega)
+            })
+            .collect();
         Ok(Self {
             initial_position_in_world_m,
             constant_velocity_in_world_mps,
             sinusoids,
+            precomputed,
         })
     }
 
@@ -118,12 +129,11 @@ impl DeckMotion for VelocityProfile {
             self.initial_position_in_world_m + self.constant_velocity_in_world_mps * time_s;
         let mut velocity = self.constant_velocity_in_world_mps;
         let mut acceleration = Vector3::zeros();
-        for s in &self.sinusoids {
-            let omega = s.angular_frequency_radps();
+        for (s, &(omega, start_offset)) in self.sinusoids.iter().zip(&self.precomputed) {
             let (sin, cos) = (omega * time_s + s.phase_rad).sin_cos();
             let axis = s.axis.index();
             // Position is the integral of the velocity from 0, so it starts where it is told.
-            position[axis] += s.amplitude_mps / omega * (s.phase_rad.cos() - cos);
+            position[axis] += start_offset - s.amplitude_mps / omega * cos;
             velocity[axis] += s.amplitude_mps * sin;
             acceleration[axis] += s.amplitude_mps * omega * cos;
         }
