@@ -20,7 +20,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::STANDARD_GRAVITY_MPS2;
 use crate::error::{VehicleError, check_range};
-use crate::frames::{EulerZyx, Heading};
+use crate::frames::{EulerZyx, Heading, limit};
 use crate::params::QuadrotorParams;
 
 /// PD gains of one attitude axis, as a second-order response.
@@ -262,16 +262,16 @@ impl Autopilot {
         let r21 = 2.0 * (y * z + w * x);
         let r22 = 1.0 - 2.0 * (x * x + y * y);
         // cos θ ≥ 0 for θ in [−π/2, π/2]; plain sqrt, as the entries are bounded by 1.
-        let cos_pitch = (r21 * r21 + r22 * r22).sqrt().max(1e-9);
+        let cos_pitch = limit((r21 * r21 + r22 * r22).sqrt(), 1e-9, 1.0);
         let inverse_cos_pitch = 1.0 / cos_pitch;
         let (sin_roll, cos_roll) = (r21 * inverse_cos_pitch, r22 * inverse_cos_pitch);
         let (sin_yaw, cos_yaw) = (r10 * inverse_cos_pitch, r00 * inverse_cos_pitch);
-        let pitch = (-r20).clamp(-1.0, 1.0).asin();
+        let pitch = limit(-r20, -1.0, 1.0).asin();
         let angle_error = |sin_ref: f64, cos_ref: f64, sin_now: f64, cos_now: f64| {
             let sin_error = sin_ref * cos_now - cos_ref * sin_now;
             let cos_error = cos_ref * cos_now + sin_ref * sin_now;
             if cos_error > 0.0 {
-                sin_error.clamp(-1.0, 1.0).asin()
+                limit(sin_error, -1.0, 1.0).asin()
             } else {
                 sin_error.atan2(cos_error)
             }

@@ -103,6 +103,15 @@ pub fn euler_rates_zyx(
     )
 }
 
+/// `x` limited to `[lo, hi]` with plain comparisons. On x86 this is one `maxsd` and one
+/// `minsd`; `f64::clamp`, `max` and `min` add NaN bookkeeping that sits on the 1 kHz loop's
+/// critical path. A NaN `x` stays NaN.
+#[inline]
+pub(crate) fn limit(x: f64, lo: f64, hi: f64) -> f64 {
+    let x = if x < lo { lo } else { x };
+    if x > hi { hi } else { x }
+}
+
 /// Wraps an angle into (−π, π].
 pub fn wrap_angle_rad(angle_rad: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
@@ -174,6 +183,14 @@ mod tests {
             later.yaw_rad - euler.yaw_rad,
         ) / h;
         assert_relative_eq!(euler_rates_zyx(&euler, &omega), fd, epsilon = 1e-5);
+    }
+
+    #[test]
+    fn limit_clamps_and_propagates_nan() {
+        assert_eq!(limit(-2.0, -1.0, 1.0), -1.0);
+        assert_eq!(limit(2.0, -1.0, 1.0), 1.0);
+        assert_eq!(limit(0.25, -1.0, 1.0), 0.25);
+        assert!(limit(f64::NAN, -1.0, 1.0).is_nan());
     }
 
     #[test]

@@ -13,6 +13,7 @@
 use nalgebra::{Matrix4, Vector4};
 
 use crate::error::VehicleError;
+use crate::frames::limit;
 use crate::params::QuadrotorParams;
 use crate::rigid_body::BodyWrench;
 
@@ -82,7 +83,7 @@ impl Mixer {
     pub fn mix(&self, command: &BodyWrench) -> MixerOutput {
         let b = &self.rotor_thrusts_from_wrench;
         let hi = self.max_rotor_thrust_n;
-        let thrust = command.thrust_n.clamp(0.0, 4.0 * hi);
+        let thrust = limit(command.thrust_n, 0.0, 4.0 * hi);
         let tau = &command.torque_in_body_nm;
         let mut rotors = [0.0; 4];
         let mut roll_pitch = [0.0; 4];
@@ -99,7 +100,7 @@ impl Mixer {
         let yaw_scale = largest_feasible_scale(&rotors, &yaw, hi);
         for i in 0..4 {
             // Clamp only guards the last ulp; the scales above keep every rotor within limits.
-            rotors[i] = (rotors[i] + yaw_scale * yaw[i]).clamp(0.0, hi);
+            rotors[i] = limit(rotors[i] + yaw_scale * yaw[i], 0.0, hi);
         }
         let saturated = thrust != command.thrust_n || roll_pitch_scale < 1.0 || yaw_scale < 1.0;
         MixerOutput {
@@ -124,7 +125,7 @@ fn largest_feasible_scale(base: &[f64; 4], delta: &[f64; 4], hi: f64) -> f64 {
             scale = scale.min(-b / d);
         }
     }
-    scale.max(0.0)
+    limit(scale, 0.0, 1.0)
 }
 
 #[cfg(test)]

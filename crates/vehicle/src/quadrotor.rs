@@ -8,6 +8,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::error::{VehicleError, check_range};
+use crate::frames::limit;
 use crate::mixer::{Mixer, MixerOutput};
 use crate::params::QuadrotorParams;
 use crate::rigid_body::{BodyWrench, RigidBodyState, rk4_step};
@@ -124,9 +125,8 @@ impl Quadrotor {
     }
 
     fn speed_for_thrust(&self, thrust_n: f64) -> f64 {
-        (thrust_n.max(0.0) * self.inverse_thrust_coefficient)
-            .sqrt()
-            .min(self.params.rotor.max_speed_radps)
+        let speed = (limit(thrust_n, 0.0, f64::INFINITY) * self.inverse_thrust_coefficient).sqrt();
+        limit(speed, 0.0, self.params.rotor.max_speed_radps)
     }
 
     /// Mixes `command` into rotor thrusts and advances one step with the rotor model.
