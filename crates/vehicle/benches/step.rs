@@ -74,3 +74,53 @@ fn rk4_1000_steps(bencher: divan::Bencher) {
         state
     });
 }
+
+/// 1000 attitude-loop torque evaluations on varying attitudes.
+#[divan::bench]
+fn torque_command_1000(bencher: divan::Bencher) {
+    let params = QuadrotorParams::default();
+    let autopilot = Autopilot::new(AutopilotParams::default(), &params).unwrap();
+    let reference = AttitudeReference::new(EulerZyx {
+        roll_rad: 0.087,
+        pitch_rad: 0.052,
+        yaw_rad: 0.3,
+    });
+    let attitudes: Vec<_> = (0..1000)
+        .map(|k| {
+            EulerZyx {
+                roll_rad: 1e-4 * k as f64,
+                pitch_rad: 0.05,
+                yaw_rad: 0.29,
+            }
+            .world_from_body()
+        })
+        .collect();
+    let omega = Vector3::new(0.1, -0.2, 0.05);
+    bencher.bench(|| {
+        let mut sum = Vector3::zeros();
+        for q in &attitudes {
+            sum += autopilot.torque_command(&reference, divan::black_box(q), &omega);
+        }
+        sum
+    });
+}
+
+/// 1000 mixer calls.
+#[divan::bench]
+fn mix_1000(bencher: divan::Bencher) {
+    let params = QuadrotorParams::default();
+    let mixer = deckland_vehicle::Mixer::new(&params).unwrap();
+    let commands: Vec<_> = (0..1000)
+        .map(|k| BodyWrench {
+            thrust_n: 14.0 + 1e-3 * k as f64,
+            torque_in_body_nm: Vector3::new(0.01, -0.02, 0.001),
+        })
+        .collect();
+    bencher.bench(|| {
+        let mut sum = 0.0;
+        for c in &commands {
+            sum += mixer.mix(divan::black_box(c)).rotor_thrusts_n[0];
+        }
+        sum
+    });
+}
