@@ -25,6 +25,23 @@ fn stdout(output: &Output) -> String {
     String::from_utf8_lossy(&output.stdout).into_owned()
 }
 
+fn read_summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Runs `land SCENARIO --no-plots --out OUT --set OVERRIDE` and returns the output.
+fn land_with(scenario: &str, out: &Path, assignment: &str) -> Output {
+    deckland(&[
+        "land",
+        scenario,
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        assignment,
+    ])
+}
+
 const FIGURES: [&str; 6] = [
     "position",
     "centroid_q",
@@ -43,8 +60,7 @@ fn land_on_the_default_scenario_writes_summary_trajectory_and_plots() {
     let text = stdout(&output);
     assert!(text.contains("landed            yes"), "{text}");
 
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_summary(&out);
     for key in [
         "scenario",
         "seed",
@@ -115,8 +131,7 @@ fn a_scenario_file_path_and_overrides_are_honoured() {
         "seed=9",
     ]);
     assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_summary(&out);
     assert_eq!(summary["scenario"], "paper-oscillating");
     assert_eq!(summary["seed"], 9);
     assert_eq!(summary["actuators"], "ideal");
@@ -126,18 +141,9 @@ fn a_scenario_file_path_and_overrides_are_honoured() {
 fn a_run_that_does_not_land_exits_3_and_still_writes_its_results() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    let output = deckland(&[
-        "land",
-        "paper-oscillating",
-        "--no-plots",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "duration_s=3",
-    ]);
+    let output = land_with("paper-oscillating", &out, "duration_s=3");
     assert_eq!(output.status.code(), Some(3), "{}", stderr(&output));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_summary(&out);
     assert_eq!(summary["landed"], false);
     assert_eq!(summary["outcome"], "timeout");
 }
@@ -146,22 +152,13 @@ fn a_run_that_does_not_land_exits_3_and_still_writes_its_results() {
 fn a_violated_convergence_condition_warns_but_runs() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    let output = deckland(&[
-        "land",
-        "paper-oscillating",
-        "--no-plots",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "controller.k3_mps=1",
-    ]);
+    let output = land_with("paper-oscillating", &out, "controller.k3_mps=1");
     assert!(
         stderr(&output).contains("warning: the convergence condition"),
         "{}",
         stderr(&output)
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_summary(&out);
     assert!(summary["theorem_margin"].as_f64().unwrap() < 0.0);
     assert_eq!(summary["theorem_condition_holds"], false);
 }

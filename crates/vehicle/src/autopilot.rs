@@ -20,7 +20,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::STANDARD_GRAVITY_MPS2;
 use crate::error::{VehicleError, check_range};
-use crate::frames::{EulerZyx, Heading, limit};
+use crate::frames::{EulerZyx, Heading, ZyxEntries, limit};
 use crate::params::QuadrotorParams;
 
 /// PD gains of one attitude axis, as a second-order response.
@@ -249,18 +249,13 @@ impl Autopilot {
         world_from_body: &UnitQuaternion<f64>,
         angular_velocity_in_body_radps: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let (w, x, y, z) = (
-            world_from_body.w,
-            world_from_body.i,
-            world_from_body.j,
-            world_from_body.k,
-        );
-        // R = Rz(ψ) Ry(θ) Rx(φ): R00 = cθ cψ, R10 = cθ sψ, R20 = −sθ, R21 = cθ sφ, R22 = cθ cφ.
-        let r00 = 1.0 - 2.0 * (y * y + z * z);
-        let r10 = 2.0 * (x * y + w * z);
-        let r20 = 2.0 * (x * z - w * y);
-        let r21 = 2.0 * (y * z + w * x);
-        let r22 = 1.0 - 2.0 * (x * x + y * y);
+        let ZyxEntries {
+            r00,
+            r10,
+            r20,
+            r21,
+            r22,
+        } = ZyxEntries::of(world_from_body);
         // cos θ ≥ 0 for θ in [−π/2, π/2]; plain sqrt, as the entries are bounded by 1.
         let cos_pitch = limit((r21 * r21 + r22 * r22).sqrt(), 1e-9, 1.0);
         let inverse_cos_pitch = 1.0 / cos_pitch;

@@ -60,24 +60,43 @@ impl Heading {
     }
 }
 
+/// The five entries of `R = Rz(ψ) Ry(θ) Rx(φ)` that fix the ZYX angles, read straight off the
+/// quaternion: `R00 = cθ cψ`, `R10 = cθ sψ`, `R20 = −sθ`, `R21 = cθ sφ`, `R22 = cθ cφ`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ZyxEntries {
+    pub r00: f64,
+    pub r10: f64,
+    pub r20: f64,
+    pub r21: f64,
+    pub r22: f64,
+}
+
+impl ZyxEntries {
+    #[inline]
+    pub(crate) fn of(world_from_body: &UnitQuaternion<f64>) -> Self {
+        let (w, x, y, z) = (
+            world_from_body.w,
+            world_from_body.i,
+            world_from_body.j,
+            world_from_body.k,
+        );
+        Self {
+            r00: 1.0 - 2.0 * (y * y + z * z),
+            r10: 2.0 * (x * y + w * z),
+            r20: 2.0 * (x * z - w * y),
+            r21: 2.0 * (y * z + w * x),
+            r22: 1.0 - 2.0 * (x * x + y * y),
+        }
+    }
+}
+
 /// ZYX Euler angles of `world_from_body`; pitch is in [−π/2, π/2], roll and yaw in (−π, π].
 pub fn zyx_euler(world_from_body: &UnitQuaternion<f64>) -> EulerZyx {
-    let (w, x, y, z) = (
-        world_from_body.w,
-        world_from_body.i,
-        world_from_body.j,
-        world_from_body.k,
-    );
-    // Rotation-matrix entries written from the quaternion, without building the matrix.
-    let r00 = 1.0 - 2.0 * (y * y + z * z);
-    let r10 = 2.0 * (x * y + w * z);
-    let r20 = 2.0 * (x * z - w * y);
-    let r21 = 2.0 * (y * z + w * x);
-    let r22 = 1.0 - 2.0 * (x * x + y * y);
+    let r = ZyxEntries::of(world_from_body);
     EulerZyx {
-        roll_rad: r21.atan2(r22),
-        pitch_rad: (-r20).clamp(-1.0, 1.0).asin(),
-        yaw_rad: r10.atan2(r00),
+        roll_rad: r.r21.atan2(r.r22),
+        pitch_rad: (-r.r20).clamp(-1.0, 1.0).asin(),
+        yaw_rad: r.r10.atan2(r.r00),
     }
 }
 
