@@ -20,7 +20,7 @@ pub struct LandArgs {
 
     /// Output directory [default: out/<scenario name>]. Existing files of the same names are
     /// replaced.
-    #[arg(long, short)]
+    #[arg(long, short, value_name = "DIR")]
     out: Option<PathBuf>,
 
     /// Override a scenario value before validation: a dotted key and a TOML value, e.g.
