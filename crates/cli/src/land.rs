@@ -60,14 +60,18 @@ fn load_scenario(args: &LandArgs) -> anyhow::Result<Scenario> {
     Scenario::from_toml(&text, &origin, &args.overrides).map_err(input_error)
 }
 
-fn check_output_dir(dir: &Path) -> anyhow::Result<()> {
+/// Makes sure `dir` can hold the outputs before anything runs: a path that is a file, or a
+/// directory that cannot be created, is bad input.
+fn prepare_output_dir(dir: &Path) -> anyhow::Result<()> {
     if dir.exists() && !dir.is_dir() {
         return Err(input_error(anyhow::anyhow!(
             "output path {} exists and is not a directory",
             dir.display()
         )));
     }
-    Ok(())
+    fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output directory {}", dir.display()))
+        .map_err(input_error)
 }
 
 /// Runs the command; `Ok(false)` when the run finished without landing within its limits.
@@ -77,7 +81,7 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("out").join(&scenario.name));
-    check_output_dir(&out_dir)?;
+    prepare_output_dir(&out_dir)?;
 
     let started = Instant::now();
     let result = run(&scenario).context("setting up the simulation")?;
@@ -109,8 +113,6 @@ fn write_outputs(
     summary: &RunSummary,
     with_plots: bool,
 ) -> anyhow::Result<()> {
-    fs::create_dir_all(out_dir)
-        .with_context(|| format!("cannot create output directory {}", out_dir.display()))?;
     let summary_path = out_dir.join("summary.json");
     let json = serde_json::to_string_pretty(summary).context("serialising the summary")?;
     fs::write(&summary_path, json + "\n")
@@ -150,7 +152,7 @@ fn print_summary(scenario: &Scenario, summary: &RunSummary, out_dir: &Path, with
                 "OUTSIDE LIMITS"
             }
         ),
-        (None, outcome) => println!("  landed            no ({outcome:?})"),
+        (None, outcome) => println!("  landed            no ({})", outcome.as_str()),
     }
     let row = |name: &str, value: Option<f64>, unit: &str, limit: f64| {
         if let Some(v) = value {

@@ -238,6 +238,11 @@ fn an_output_path_that_is_a_file_is_rejected_before_running() {
     assert_eq!(output.status.code(), Some(2));
     assert!(stderr(&output).contains("not a directory"));
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+    // A directory that cannot be created (its parent is a file) is bad input too.
+    let below_file = file.join("sub");
+    let output = deckland(&["land", "--out", below_file.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+    assert!(stderr(&output).contains("cannot create output directory"));
 }
 
 #[test]

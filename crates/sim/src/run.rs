@@ -13,7 +13,8 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use deckland_ibvs::{
-    ConvergenceCheck, DisturbanceBound, LandingController, TouchdownCut, convergence_condition,
+    ConvergenceCheck, DisturbanceBound, LandingController, TouchdownCut, VisualMeasurement,
+    convergence_condition,
 };
 use deckland_vehicle::{
     Actuation, AttitudeThrustSetpoint, Autopilot, BodyWrench, Heading, Quadrotor, RigidBodyState,
@@ -52,6 +53,20 @@ pub enum LandingOutcome {
     Collision,
     /// Neither happened within the scenario's duration.
     Timeout,
+    /// The state stopped being finite (a numerical blow-up, e.g. an unstable gain set).
+    Diverged,
+}
+
+impl LandingOutcome {
+    /// The name used in `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LandingOutcome::Touchdown => "touchdown",
+            LandingOutcome::Collision => "collision",
+            LandingOutcome::Timeout => "timeout",
+            LandingOutcome::Diverged => "diverged",
+        }
+    }
 }
 
 /// The vehicle relative to the deck at the instant the motors were cut.
@@ -211,7 +226,13 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
             };
             let height = truth.height_m();
             min_height = min_height.min(height);
-            let measured = measurement.measure(&truth);
+            // At or below the deck the features (all divided by d) are undefined: record NaN.
+            let in_contact = height.is_nan() || height <= 0.0;
+            let measured = if in_contact {
+                undefined_measurement(time_ns)
+            } else {
+                measurement.measure(&truth)
+            };
             let record =
                 |setpoint: &AttitudeThrustSetpoint, accel: &Vector3<f64>, motors_cut: bool| {
                     make_record(
@@ -223,8 +244,12 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                         motors_cut,
                     )
                 };
-            if height <= 0.0 {
-                outcome = LandingOutcome::Collision;
+            if in_contact {
+                outcome = if height.is_nan() {
+                    LandingOutcome::Diverged
+                } else {
+                    LandingOutcome::Collision
+                };
                 records.push(record(&setpoint, &accel_setpoint, false));
                 break;
             }
@@ -288,6 +313,17 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     })
 }
 
+/// The measurement recorded when the features do not exist (the vehicle is at the deck).
+fn undefined_measurement(time_ns: u64) -> VisualMeasurement {
+    VisualMeasurement {
+        time_ns,
+        centroid_q: Vector3::repeat(f64::NAN),
+        flow_w_per_s: Vector3::repeat(f64::NAN),
+        deck_normal_in_body: Vector3::z_axis(),
+        height_m: None,
+    }
+}
+
 fn touchdown_report(truth: &TruthSnapshot) -> TouchdownReport {
     let relative = truth.relative_velocity_in_world_mps();
     TouchdownReport {
@@ -301,7 +337,7 @@ fn touchdown_report(truth: &TruthSnapshot) -> TouchdownReport {
 
 fn make_record(
     truth: &TruthSnapshot,
-    measured: &deckland_ibvs::VisualMeasurement,
+    measured: &VisualMeasurement,
     setpoint: &AttitudeThrustSetpoint,
     accel_setpoint: &Vector3<f64>,
     wrench: BodyWrench,
@@ -309,10 +345,14 @@ fn make_record(
 ) -> TelemetryRecord {
     let body = &truth.body;
     let euler = zyx_euler(&body.world_from_body);
-    let true_w = body
-        .world_from_body
-        .inverse_transform_vector(&truth.relative_velocity_in_world_mps())
-        / truth.height_m();
+    let height = truth.height_m();
+    let true_w = if height > 0.0 {
+        body.world_from_body
+            .inverse_transform_vector(&truth.relative_velocity_in_world_mps())
+            / height
+    } else {
+        Vector3::repeat(f64::NAN)
+    };
     TelemetryRecord {
         time_s: truth.time_ns as f64 / 1e9,
         north_m: body.position_in_world_m.x,

@@ -21,6 +21,9 @@ use crate::overrides::apply_override;
 /// moderate irregular sea, with the rotor model on.
 pub const DEFAULT_SCENARIO_TOML: &str = include_str!("../../../scenarios/default.toml");
 
+/// Most outer-loop ticks a run may have: 5 million records are about 1.5 GB.
+const MAX_OUTER_LOOP_TICKS: f64 = 5e6;
+
 /// The scenarios shipped in `scenarios/`, by name, embedded so they run from anywhere.
 pub const BUILT_IN_SCENARIOS: &[(&str, &str)] = &[
     ("default", DEFAULT_SCENARIO_TOML),
@@ -668,6 +671,7 @@ fn check_vector(
 
 fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
     if raw.name.trim().is_empty()
+        || raw.name.starts_with('.')
         || !raw
             .name
             .chars()
@@ -677,7 +681,7 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
             origin,
             "name",
             format!("{:?}", raw.name),
-            "a non-empty name of letters, digits, '-', '_' and '.' (it names the output directory)",
+            "a name of letters, digits, '-', '_' and '.' that does not start with '.' (it names the output directory)",
         ));
     }
     let duration_s = check(
@@ -873,14 +877,8 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
         },
     };
     autopilot.validate().in_scenario(origin)?;
-    if autopilot.min_thrust_fraction * vehicle.max_collective_thrust_n() >= vehicle.weight_n() {
-        return Err(invalid(
-            origin,
-            "autopilot.min_thrust_fraction",
-            autopilot.min_thrust_fraction,
-            "must leave the minimum thrust below the weight, or the vehicle cannot descend",
-        ));
-    }
+    // The combination: the thrust cap must lift the vehicle and the floor let it descend.
+    deckland_vehicle::Autopilot::new(autopilot, &vehicle).in_scenario(origin)?;
 
     let disturbance_force_in_world_n = check_vector(
         origin,
@@ -890,12 +888,13 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
     )?;
 
     let r = &raw.rates;
-    if r.physics_hz <= 0 || r.physics_hz > 100_000 || 1_000_000_000 % r.physics_hz != 0 {
+    // At least 100 Hz: the attitude loop (25 rad/s) and the rotor lag (12.5 ms) need it.
+    if r.physics_hz < 100 || r.physics_hz > 100_000 || 1_000_000_000 % r.physics_hz != 0 {
         return Err(invalid(
             origin,
             "rates.physics_hz",
             r.physics_hz,
-            "a rate up to 100 kHz that divides 10⁹, so the step is a whole number of nanoseconds (e.g. 500, 1000, 2000)",
+            "a rate from 100 Hz to 100 kHz that divides 10⁹, so the step is a whole number of nanoseconds (e.g. 500, 1000, 2000)",
         ));
     }
     if r.control_hz <= 0 || r.control_hz > r.physics_hz {
@@ -910,6 +909,18 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
         physics_hz: r.physics_hz as u64,
         control_hz: r.control_hz as u64,
     };
+    // The run keeps one telemetry record (≈ 300 bytes) per outer-loop tick in memory.
+    let ticks = duration_s * rates.control_hz as f64;
+    if ticks > MAX_OUTER_LOOP_TICKS {
+        return Err(invalid(
+            origin,
+            "duration_s",
+            duration_s,
+            format!(
+                "short enough that duration_s × rates.control_hz ({ticks:.0} ticks) stays within {MAX_OUTER_LOOP_TICKS:.0}, as every tick is kept in memory"
+            ),
+        ));
+    }
 
     Ok(Scenario {
         name: raw.name,

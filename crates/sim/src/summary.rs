@@ -14,7 +14,7 @@ pub struct RunSummary {
     pub seed: u64,
     /// Whether the motors were cut at `d ≤ d_cut` within the duration.
     pub landed: bool,
-    /// `touchdown`, `collision` or `timeout`.
+    /// `touchdown`, `collision`, `timeout` or `diverged`.
     pub outcome: LandingOutcome,
     /// Whether the touchdown met every limit in `limits`.
     pub within_limits: bool,
@@ -26,7 +26,7 @@ pub struct RunSummary {
     pub touchdown_horizontal_speed_mps: Option<f64>,
     /// Horizontal distance from the target centre at the cut (m).
     pub touchdown_lateral_error_m: Option<f64>,
-    /// Smallest true height before the cut (m).
+    /// Smallest true height at the outer-loop ticks up to and including the cut (m).
     pub min_height_before_touchdown_m: f64,
     /// `k3·w_d` minus the disturbance bound (m/s²); positive when the theorem's condition holds.
     pub theorem_margin: f64,

@@ -105,7 +105,6 @@ fn deck_overrides() -> impl Strategy<Value = Vec<String>> {
             let mut o = vec![
                 "deck.motion=velocity-profile".to_string(),
                 format!("deck.velocity_mps=[{vn}, {ve}, 0.0]"),
-                format!("initial.velocity_mps=[{vn}, {ve}, 0.0]"),
             ];
             for (i, (amplitude, period, phase)) in heave.iter().enumerate() {
                 o.push(format!("deck.sinusoid.{i}.axis=down"));
@@ -120,8 +119,9 @@ fn deck_overrides() -> impl Strategy<Value = Vec<String>> {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
 
-    /// Random start (≤ 10 m off horizontally, 2–15 m up), random deck and random gains that
-    /// satisfy k3·w_d ≥ 1.2 × the heave bound: every case keeps d > 0 and lands within limits.
+    /// Random start (≤ 10 m off horizontally, 2–15 m up, with 0–100 % of the deck's velocity),
+    /// random deck and random gains that satisfy k3·w_d ≥ 1.2 × the heave bound: every case
+    /// keeps d > 0 and lands within limits.
     ///
     /// Gain region: w_d ∈ [0.05, 0.12] /s, k1 ∈ [0.5, 2] m/s², k2 ∈ [1, 2.5] s with
     /// k2·w_d ≤ 0.25 (the lateral slow pole 1/k2 at least four times the descent rate, so the
@@ -137,13 +137,26 @@ proptest! {
         k1 in 0.5f64..2.0,
         k2_fraction in 0.0f64..1.0,
         k3_factor in 1.2f64..3.0,
+        matched_speed in 0.0f64..1.0,
         actuators in prop::sample::select(vec!["rotors", "ideal"]),
     ) {
         let direction = nalgebra::Vector2::new(north, east);
         let direction = if direction.norm() > 1e-6 { direction.normalize() } else { nalgebra::Vector2::x() };
         let k2 = 1.0 + k2_fraction * ((0.25 / w_d).min(2.5) - 1.0);
+        // The vehicle starts with a random fraction of the deck's velocity (0: at rest).
+        let deck_velocity: Vec<f64> = deck[1]
+            .trim_start_matches("deck.velocity_mps=[")
+            .trim_end_matches(']')
+            .split(',')
+            .map(|v| v.trim().parse().unwrap())
+            .collect();
         let mut overrides = deck.clone();
         overrides.extend([
+            format!(
+                "initial.velocity_mps=[{}, {}, 0.0]",
+                matched_speed * deck_velocity[0],
+                matched_speed * deck_velocity[1]
+            ),
             format!("initial.north_m={}", direction.x * offset_m),
             format!("initial.east_m={}", direction.y * offset_m),
             format!("initial.height_m={height_m}"),
@@ -196,6 +209,7 @@ fn violating_the_condition_by_a_wide_margin_fails_the_landing() {
             assert!(speed > 0.3, "the deck met the vehicle at {speed} m/s");
         }
         LandingOutcome::Collision | LandingOutcome::Timeout => {}
+        LandingOutcome::Diverged => panic!("the simulation diverged instead of failing physically"),
     }
     // The same deck with gains that satisfy the condition lands softly.
     let fixed = scenario(
@@ -333,4 +347,26 @@ fn a_steady_disturbance_force_biases_the_flow_and_offsets_the_vehicle_as_the_law
         "vertical speed {} m/s, predicted d·w = {expected_speed} m/s",
         touchdown.vertical_speed_mps
     );
+}
+
+#[test]
+fn a_collision_ends_the_run_and_records_undefined_features() {
+    // 40 N pushing down beats the 25 N thrust cap: the vehicle is driven into the deck between
+    // two outer-loop ticks, below a 1 mm cut height.
+    let s = scenario(
+        "paper-oscillating",
+        &[
+            "disturbance.force_in_world_n=[0.0, 0.0, 40.0]",
+            "touchdown.d_cut_m=0.001",
+        ],
+    );
+    let result = run(&s).unwrap();
+    assert_eq!(result.outcome, LandingOutcome::Collision);
+    assert!(!result.landed() && result.touchdown.is_none());
+    assert!(result.min_height_before_touchdown_m <= 0.0);
+    let last = result.records.last().unwrap();
+    assert!(last.height_m <= 0.0);
+    assert!(last.q_x.is_nan() && last.w_z_per_s.is_nan() && last.true_w_z_per_s.is_nan());
+    let before = &result.records[result.records.len() - 2];
+    assert!(before.height_m > 0.0 && before.q_z.is_finite());
 }

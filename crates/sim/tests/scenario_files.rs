@@ -16,16 +16,30 @@ fn load(text: &str, overrides: &[&str]) -> Result<Scenario, ScenarioError> {
 }
 
 #[test]
-fn shipped_scenarios_load_and_match_their_files_on_disk() {
+fn every_file_in_scenarios_is_built_in_under_its_own_name_and_loads() {
+    let dir = format!("{}/../../scenarios", env!("CARGO_MANIFEST_DIR"));
+    let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.extension().is_some_and(|e| e == "toml"))
+        .map(|path| path.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    on_disk.sort();
+    let mut built_in: Vec<String> = BUILT_IN_SCENARIOS
+        .iter()
+        .map(|(n, _)| n.to_string())
+        .collect();
+    built_in.sort();
+    assert_eq!(
+        on_disk, built_in,
+        "scenarios/ and BUILT_IN_SCENARIOS must list the same scenarios"
+    );
     for (name, text) in BUILT_IN_SCENARIOS {
         let scenario = load(text, &[]).unwrap();
-        assert_eq!(&scenario.name, name);
-        let on_disk = std::fs::read_to_string(format!(
-            "{}/../../scenarios/{name}.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap();
-        assert_eq!(&on_disk, text);
+        assert_eq!(
+            &scenario.name, name,
+            "a built-in scenario's name must match its file name"
+        );
     }
 }
 
@@ -192,6 +206,32 @@ fn other_bad_values_name_their_keys() {
         ),
         ("name = \"x\"\n", &["duration_s=0"], "`duration_s`"),
         ("name = \"a/b\"\n", &[], "`name`"),
+        ("name = \"..\"\n", &[], "`name`"),
+        (
+            "name = \"x\"\n",
+            &["rates.physics_hz=50"],
+            "`rates.physics_hz`",
+        ),
+        (
+            "name = \"x\"\n",
+            &[
+                "duration_s=7200",
+                "rates.physics_hz=100000",
+                "rates.control_hz=100000",
+            ],
+            "`duration_s`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["autopilot.min_thrust_fraction=0"],
+            "`autopilot.min_thrust_fraction`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["vehicle.mass_kg=2.8"],
+            "`autopilot.max_thrust_fraction`",
+        ),
+        ("name = \"x\"\n", &["k1_mps2=2"], "`k1_mps2`"),
         (
             "name = \"x\"\n",
             &["initial.velocity_mps=[1, 2]"],

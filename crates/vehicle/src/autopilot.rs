@@ -95,9 +95,9 @@ impl AutopilotParams {
         check_range(
             "autopilot.min_thrust_fraction",
             self.min_thrust_fraction,
-            0.0,
+            0.01,
             0.5,
-            "[0, 0.5]",
+            "[0.01, 0.5] (a floor above zero keeps the thrust axis, and so the attitude, defined)",
         )?;
         check_range(
             "autopilot.max_thrust_fraction",
@@ -159,6 +159,21 @@ impl Autopilot {
         params.validate()?;
         vehicle.validate()?;
         let max_collective = vehicle.max_collective_thrust_n();
+        let weight = vehicle.weight_n();
+        if params.max_thrust_fraction * max_collective <= weight {
+            return Err(VehicleError::OutOfRange {
+                name: "autopilot.max_thrust_fraction",
+                value: params.max_thrust_fraction,
+                allowed: "high enough that the thrust cap exceeds the vehicle's weight, or it cannot hover (or lower vehicle.mass_kg)",
+            });
+        }
+        if params.min_thrust_fraction * max_collective >= weight {
+            return Err(VehicleError::OutOfRange {
+                name: "autopilot.min_thrust_fraction",
+                value: params.min_thrust_fraction,
+                allowed: "low enough that the thrust floor is below the vehicle's weight, or it cannot descend",
+            });
+        }
         Ok(Self {
             params,
             mass_kg: vehicle.mass_kg,

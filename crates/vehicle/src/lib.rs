@@ -9,7 +9,8 @@
 //! - [`RigidBodyState`] and [`rk4_step`]: the 6-DOF rigid body `m V̇ = F + μ_w`,
 //!   `I Ω̇ = −Ω×IΩ + Γ`, integrated with the classical fourth-order Runge–Kutta method.
 //! - [`Quadrotor`]: rigid body plus four rotors with first-order speed lag and speed limits, or
-//!   ideal actuators that deliver the commanded force exactly (the paper's `F = F_d`).
+//!   ideal actuators that deliver the autopilot's commanded force exactly (the paper's
+//!   `F = F_d`; the autopilot's tilt and thrust limits still apply).
 //! - [`Mixer`]: total thrust and body torques to rotor thrusts, with a saturation policy that
 //!   gives up yaw before roll and pitch, and roll and pitch before collective thrust.
 //! - [`Autopilot`]: acceleration setpoint `u_f` to collective thrust and roll/pitch references

@@ -20,7 +20,8 @@ pub enum Actuation {
     #[default]
     Rotors,
     /// The paper's idealisation `F = F_d`: the commanded attitude and thrust are applied at once
-    /// and exactly, so the force on the body equals the force asked for.
+    /// and exactly, so the force on the body equals the force the autopilot asks for (within
+    /// its tilt and thrust limits, which are the autopilot's, not the actuators').
     IdealForce,
 }
 
@@ -272,24 +273,63 @@ mod tests {
         );
     }
 
+    /// Motors cut at hover: each rotor spins down as ω0 e^(−t/τ), so the thrust is
+    /// W e^(−2t/τ) and the fall follows v = g t − g τ/2 (1 − e^(−2t/τ)) exactly.
     #[test]
-    fn free_fall_with_rotors_off_matches_gravity_once_the_rotors_stop() {
+    fn cutting_the_motors_at_hover_gives_the_analytic_spin_down_fall() {
         let mut quad = hovering();
-        // Ideal actuation with zero thrust: exact free fall from rest.
-        for _ in 0..2000 {
-            quad.step_ideal_force(&UnitQuaternion::identity(), 0.0, &Vector3::zeros());
-        }
+        let tau = quad.params().rotor.time_constant_down_s;
         let g = crate::STANDARD_GRAVITY_MPS2;
+        let steps = 1500;
+        for _ in 0..steps {
+            quad.step_with_rotor_thrust_commands(&[0.0; 4], &Vector3::zeros());
+        }
+        let t = steps as f64 * quad.step_s();
+        let decay = 1.0 - (-2.0 * t / tau).exp();
+        let velocity = g * t - g * tau / 2.0 * decay;
+        let drop = g * t * t / 2.0 - g * tau / 2.0 * (t - tau / 2.0 * decay);
+        let state = quad.state();
+        // RK4's truncation error with a 12.5 ms thrust decay and 1 ms steps is ~1e-9 m/s.
+        assert_relative_eq!(state.velocity_in_world_mps.z, velocity, epsilon = 1e-8);
+        assert_relative_eq!(state.position_in_world_m.z, -10.0 + drop, epsilon = 1e-8);
         assert_relative_eq!(
-            quad.state().position_in_world_m.z,
-            -10.0 + 0.5 * g * 4.0,
-            epsilon = 1e-9
+            state.angular_velocity_in_body_radps.norm(),
+            0.0,
+            epsilon = 1e-12
         );
-        assert_relative_eq!(
-            quad.state().velocity_in_world_mps.z,
-            2.0 * g,
-            epsilon = 1e-9
-        );
+    }
+
+    /// With unequal rotor commands (thrust change, roll, pitch and yaw torques, all through the
+    /// spin-up and spin-down lags) the coupled model still converges at fourth order.
+    #[test]
+    fn rotor_model_and_rigid_body_together_keep_fourth_order() {
+        let commands = [4.6, 2.9, 3.4, 4.1];
+        let run = |step_s: f64| {
+            let mut quad = Quadrotor::new(
+                QuadrotorParams::default(),
+                RigidBodyState::at_rest(Vector3::new(0.0, 0.0, -10.0)),
+                step_s,
+            )
+            .unwrap();
+            let steps = (0.4 / step_s).round() as usize;
+            for _ in 0..steps {
+                quad.step_with_rotor_thrust_commands(&commands, &Vector3::zeros());
+            }
+            *quad.state()
+        };
+        let reference = run(0.01 / 32.0);
+        let error = |step_s: f64| {
+            let s = run(step_s);
+            (s.position_in_world_m - reference.position_in_world_m).norm()
+                + (s.velocity_in_world_mps - reference.velocity_in_world_mps).norm()
+                + (s.world_from_body.coords - reference.world_from_body.coords).norm()
+                + (s.angular_velocity_in_body_radps - reference.angular_velocity_in_body_radps)
+                    .norm()
+        };
+        let ratio = error(0.01) / error(0.005);
+        assert!((13.0..19.0).contains(&ratio), "error ratio {ratio}");
+        // The commands did move the vehicle: it rolled, pitched and yawed.
+        assert!(reference.world_from_body.angle() > 0.1);
     }
 
     #[test]

@@ -72,7 +72,7 @@ impl VelocityProfile {
             .chain(constant_velocity_in_world_mps.iter())
         {
             check_range(
-                "deck position or velocity",
+                "deck.position_m / deck.velocity_mps",
                 *value,
                 -1e6,
                 1e6,
@@ -81,21 +81,21 @@ impl VelocityProfile {
         }
         for s in &sinusoids {
             check_range(
-                "deck.sinusoids.amplitude_mps",
+                "deck.sinusoid.amplitude_mps",
                 s.amplitude_mps,
                 -100.0,
                 100.0,
                 "[-100, 100] m/s",
             )?;
             check_range(
-                "deck.sinusoids.period_s",
+                "deck.sinusoid.period_s",
                 s.period_s,
                 0.01,
                 1e6,
                 "[0.01, 1e6] s",
             )?;
             check_range(
-                "deck.sinusoids.phase_deg",
+                "deck.sinusoid.phase_deg",
                 s.phase_rad.to_degrees(),
                 -1e4,
                 1e4,

@@ -2,8 +2,13 @@
 //! wave components whose amplitudes follow a JONSWAP spectrum and whose phases are random.
 //!
 //! Heave: the wave elevation at the deck, `ζ(t) = Σ_i a_i cos(ω_i t + φ_i)` (positive up), so
-//! the deck's NED z is `z_0 − ζ(t)`. The vessel follows the waves one-to-one (no hull response
-//! filter), which is the worst case for a landing on a small boat.
+//! the deck's NED z is `z_0 − ζ(t)`. Within the modelled band the vessel follows the waves
+//! one-to-one (no hull response filter), as a small boat does; waves shorter than the band's
+//! upper edge are left out, as a hull would filter them.
+//!
+//! The band matters for the landing law: the heave acceleration spectrum `ω⁴ S(ω)` falls only
+//! like `1/ω`, so the deck's largest vertical acceleration, the main term of the convergence
+//! condition, grows slowly with the upper edge. 3 ω_p keeps 98.5–99 % of the wave energy.
 //!
 //! Spectrum (JONSWAP, ω in rad/s, ω_p = 2π/T_p the peak frequency):
 //! `S(ω) ∝ ω⁻⁵ exp(−1.25 (ω_p/ω)⁴) γ^r`, `r = exp(−(ω − ω_p)² / (2 σ² ω_p²))`,
@@ -19,9 +24,9 @@ use crate::error::{VesselError, check_range};
 use crate::{DeckMotion, DeckState};
 
 /// Lower edge of the discretised band, as a multiple of the peak frequency: the JONSWAP
-/// spectrum there is below 1e-8 of its peak.
+/// spectrum there is below 3·10⁻⁷ of its peak, and the energy below it about 2·10⁻⁹ of the total.
 const BAND_LOW_OVER_PEAK: f64 = 0.5;
-/// Upper edge of the band: above 3 ω_p lies under 1 % of the wave energy.
+/// Upper edge of the band: above 3 ω_p lies 1.0 % (γ = 3.3) to 1.5 % (γ = 1) of the wave energy.
 const BAND_HIGH_OVER_PEAK: f64 = 3.0;
 
 /// A sea state described by a JONSWAP spectrum.
