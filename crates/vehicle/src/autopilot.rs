@@ -271,25 +271,28 @@ impl Autopilot {
             r21,
             r22,
         } = ZyxEntries::of(world_from_body);
-        // cos θ ≥ 0 for θ in [−π/2, π/2]; plain sqrt, as the entries are bounded by 1.
-        let cos_pitch = limit((r21 * r21 + r22 * r22).sqrt(), 1e-9, 1.0);
+        // cos θ ≥ 0 for θ in [−π/2, π/2]; plain sqrt, as the entries are bounded by 1. The floor
+        // only keeps the division finite at ±90° pitch, far outside the tilt limit.
+        let cos_pitch = (r21 * r21 + r22 * r22).sqrt();
+        let cos_pitch = if cos_pitch < 1e-9 { 1e-9 } else { cos_pitch };
         let inverse_cos_pitch = 1.0 / cos_pitch;
         let (sin_roll, cos_roll) = (r21 * inverse_cos_pitch, r22 * inverse_cos_pitch);
-        let (sin_yaw, cos_yaw) = (r10 * inverse_cos_pitch, r00 * inverse_cos_pitch);
         let pitch = limit(-r20, -1.0, 1.0).asin();
-        let angle_error = |sin_ref: f64, cos_ref: f64, sin_now: f64, cos_now: f64| {
-            let sin_error = sin_ref * cos_now - cos_ref * sin_now;
-            let cos_error = cos_ref * cos_now + sin_ref * sin_now;
-            if cos_error > 0.0 {
-                limit(sin_error, -1.0, 1.0).asin()
+        // sin and cos of the error from the raw entries (cθ·sin, cθ·cos): the products run beside
+        // the square root, and only the sine is scaled by 1/cθ once it is known.
+        let angle_error = |sin_ref: f64, cos_ref: f64, sin_now_scaled: f64, cos_now_scaled: f64| {
+            let sin_error_scaled = sin_ref * cos_now_scaled - cos_ref * sin_now_scaled;
+            let cos_error_scaled = cos_ref * cos_now_scaled + sin_ref * sin_now_scaled;
+            if cos_error_scaled > 0.0 {
+                limit(sin_error_scaled * inverse_cos_pitch, -1.0, 1.0).asin()
             } else {
-                sin_error.atan2(cos_error)
+                sin_error_scaled.atan2(cos_error_scaled)
             }
         };
         let error = Vector3::new(
-            angle_error(reference.sin_roll, reference.cos_roll, sin_roll, cos_roll),
+            angle_error(reference.sin_roll, reference.cos_roll, r21, r22),
             reference.angles.pitch_rad - pitch,
-            angle_error(reference.sin_yaw, reference.cos_yaw, sin_yaw, cos_yaw),
+            angle_error(reference.sin_yaw, reference.cos_yaw, r10, r00),
         );
         // Ė = Q(E) Ω.
         let tan_pitch = -r20 * inverse_cos_pitch;

@@ -8,7 +8,6 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::error::{VehicleError, check_range};
-use crate::frames::limit;
 use crate::mixer::{Mixer, MixerOutput};
 use crate::params::QuadrotorParams;
 use crate::rigid_body::{BodyWrench, RigidBodyState, rk4_step};
@@ -126,8 +125,11 @@ impl Quadrotor {
     }
 
     fn speed_for_thrust(&self, thrust_n: f64) -> f64 {
-        let speed = (limit(thrust_n, 0.0, f64::INFINITY) * self.inverse_thrust_coefficient).sqrt();
-        limit(speed, 0.0, self.params.rotor.max_speed_radps)
+        // One-sided comparisons (not `max`/`min`): this sits on the 1 kHz loop's critical path.
+        let thrust_n = if thrust_n > 0.0 { thrust_n } else { 0.0 };
+        let speed = (thrust_n * self.inverse_thrust_coefficient).sqrt();
+        let max_speed = self.params.rotor.max_speed_radps;
+        if speed < max_speed { speed } else { max_speed }
     }
 
     /// Mixes `command` into rotor thrusts and advances one step with the rotor model.
