@@ -12,7 +12,7 @@
 use std::path::Path;
 
 use anyhow::{Context, anyhow};
-use plotters::coord::Shift;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 
 use deckland_sim::{Scenario, TelemetryRecord, square_landmarks};
@@ -237,15 +237,22 @@ fn draw_figure<DB: DrawingBackend>(
                     .legend(legend);
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, 15))
-            .draw()?;
+        draw_legend(&mut chart)?;
     }
     root.present()
+}
+
+/// The legend every figure uses: upper right, on a translucent white box.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 15))
+        .draw()
 }
 
 /// Path relative to the target centre, in (east, height, north) for plotters' y-up 3-D axes.
@@ -321,13 +328,7 @@ fn draw_trajectory_3d<DB: DrawingBackend>(
     if let Some(start) = path.first() {
         chart.draw_series(std::iter::once(Circle::new(*start, 5, VEHICLE.filled())))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 15))
-        .draw()?;
+    draw_legend(&mut chart)?;
     root.present()
 }
 
