@@ -1,0 +1,34 @@
+//! The vision crate's error type.
+
+/// What can go wrong building a camera model or reading a calibration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VisionError {
+    /// The calibration text is not valid YAML.
+    #[error("camera calibration: YAML error at line {line}, column {column}: {message}")]
+    CalibrationSyntax {
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What the parser expected.
+        message: String,
+    },
+    /// A calibration field is missing, of the wrong shape, or unsupported.
+    #[error("camera calibration: field `{field}`: {message}")]
+    CalibrationField {
+        /// The field's name as in the file (`camera_matrix.data`).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A camera parameter is outside its physical range.
+    #[error("{name} = {value} is out of range: {allowed}")]
+    OutOfRange {
+        /// Parameter name, as in scenario files.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+}
