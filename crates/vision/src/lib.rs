@@ -1,5 +1,6 @@
-//! Perception for the landing law: camera geometry now; the landing target, landmark detection,
-//! pyramidal Lucas–Kanade and the features `q` and `W` measured from images come next.
+//! Perception for the landing law: camera geometry and the landing target's layout now;
+//! landmark detection, pyramidal Lucas–Kanade and the features `q` and `W` measured from images
+//! come next.
 //!
 //! Frames: the camera frame `{C}` follows OpenCV (x right, y down, z along the optical axis).
 //! Pixels follow OpenCV too: pixel centres at integer coordinates, so an image `w` pixels wide
@@ -11,5 +12,6 @@
 
 pub mod camera;
 mod error;
+pub mod target;
 
 pub use error::VisionError;
