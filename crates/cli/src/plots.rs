@@ -15,7 +15,7 @@ use anyhow::{Context, anyhow};
 use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 
-use deckland_sim::{Scenario, TelemetryRecord, square_landmarks};
+use deckland_sim::{Scenario, TelemetryRecord};
 
 const FONT: &str = "sans-serif";
 const WIDTH: u32 = 1200;
@@ -272,7 +272,9 @@ fn draw_trajectory_3d<DB: DrawingBackend>(
             )
         })
         .collect();
-    let landmarks: Vec<(f64, f64, f64)> = square_landmarks(scenario.target_square_side_m)
+    let landmarks: Vec<(f64, f64, f64)> = scenario
+        .target
+        .landmarks_in_deck_m()
         .iter()
         .map(|l| (l.y, 0.0, l.x))
         .collect();

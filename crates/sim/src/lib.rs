@@ -27,7 +27,6 @@ pub use overrides::apply_override;
 pub use rng::{RngStream, stream_rng};
 pub use run::{
     LandingOutcome, RunResult, SimError, TouchdownReport, build_deck, run, scenario_convergence,
-    square_landmarks,
 };
 pub use scenario::{
     BUILT_IN_SCENARIOS, DEFAULT_SCENARIO_TOML, DeckSpec, InitialCondition, MeasurementSpec, Rates,

@@ -140,17 +140,6 @@ pub fn build_deck(scenario: &Scenario) -> Result<Box<dyn DeckMotion>, SimError> 
     })
 }
 
-/// The target's landmarks: the red square's corners, relative to its centre (NED axes, on the deck).
-pub fn square_landmarks(side_m: f64) -> Vec<Vector3<f64>> {
-    let h = 0.5 * side_m;
-    vec![
-        Vector3::new(h, h, 0.0),
-        Vector3::new(-h, h, 0.0),
-        Vector3::new(-h, -h, 0.0),
-        Vector3::new(h, -h, 0.0),
-    ]
-}
-
 /// The theorem's condition for `scenario` on `deck`: its deck heave, disturbance force and
 /// measurement-noise bounds against `k3 w_d`.
 pub fn scenario_convergence(scenario: &Scenario, deck: &dyn DeckMotion) -> ConvergenceCheck {
@@ -182,7 +171,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
         flow_noise_bound_per_s,
     } = scenario.measurement;
     let mut measurement = IdealMeasurement::new(
-        square_landmarks(scenario.target_square_side_m),
+        scenario.target.landmarks_in_deck_m().to_vec(),
         centroid_noise_bound,
         flow_noise_bound_per_s,
         stream_rng(scenario.seed, RngStream::MeasurementNoise),

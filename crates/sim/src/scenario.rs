@@ -14,6 +14,8 @@ use deckland_vehicle::{
     Actuation, AttitudeGains, AutopilotParams, QuadrotorParams, RotorParams, VehicleError,
 };
 use deckland_vessel::{Axis, JonswapSpectrum, Sinusoid, VesselError};
+use deckland_vision::VisionError;
+use deckland_vision::target::TargetLayout;
 
 use crate::overrides::apply_override;
 
@@ -480,8 +482,9 @@ pub struct Scenario {
     pub initial: InitialCondition,
     /// Deck motion.
     pub deck: DeckSpec,
-    /// Side of the red target square whose corners are the landmarks (m).
-    pub target_square_side_m: f64,
+    /// The landing target: the red square whose corners are the landmarks, its markers and the
+    /// deck's extent.
+    pub target: TargetLayout,
     /// Landing-law gains.
     pub gains: LandingGains,
     /// Height at which the motors are cut (m).
@@ -624,6 +627,19 @@ impl<T> IntoScenarioError<T> for Result<T, VesselError> {
     }
 }
 
+impl<T> IntoScenarioError<T> for Result<T, VisionError> {
+    fn in_scenario(self, origin: &str) -> Result<T, ScenarioError> {
+        self.map_err(|e| match e {
+            VisionError::OutOfRange {
+                name,
+                value,
+                allowed,
+            } => invalid(origin, name, value, allowed),
+            other => invalid(origin, "target", "(layout)", other.to_string()),
+        })
+    }
+}
+
 impl<T> IntoScenarioError<T> for Result<T, IbvsError> {
     fn in_scenario(self, origin: &str) -> Result<T, ScenarioError> {
         self.map_err(
@@ -741,6 +757,7 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
         100.0,
         "[0.01, 100] m",
     )?;
+    let target = TargetLayout::paper_with_square_side(target_square_side_m).in_scenario(origin)?;
 
     let c = &raw.controller;
     let gains = LandingGains {
@@ -929,7 +946,7 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
         duration_s,
         initial,
         deck,
-        target_square_side_m,
+        target,
         gains,
         d_cut_m,
         limits,

@@ -211,8 +211,26 @@ impl TargetLayout {
         })
     }
 
+    /// The paper's target scaled to a red square of `square_side_m`: tags and their places
+    /// scale with the square, the deck stays 10 m × 6 m (or grows to hold the square).
+    pub fn paper_with_square_side(square_side_m: f64) -> Result<Self, VisionError> {
+        let base = Self::paper_default();
+        let scale = square_side_m / base.square_side_m;
+        let markers = base
+            .markers
+            .iter()
+            .map(|m| FiducialMarker {
+                id: m.id,
+                center_in_deck_m: m.center_in_deck_m * scale,
+                side_m: m.side_m * scale,
+            })
+            .collect();
+        let deck = base.deck_size_m.map(|extent| extent.max(square_side_m));
+        Self::new(square_side_m, markers, deck)
+    }
+
     /// The paper's target: a 1 m red square with four 0.2 m tags (ids 0–3) in its quadrants and
-    /// a 0.3 m tag (id 4) at the centre, on a 10 m × 6 m deck (a patrol boat's landing area).
+    /// a 0.24 m tag (id 4) at the centre, on a 10 m × 6 m deck (a patrol boat's landing area).
     pub fn paper_default() -> Self {
         let tag = |id, x, y, side_m| FiducialMarker {
             id,
