@@ -13,6 +13,7 @@
 //! This crate is an adapter: it may read scenario text and write CSV, but the algorithms it
 //! wires together (vehicle, vessel, ibvs) stay pure.
 
+pub mod camera;
 mod measurement;
 mod overrides;
 mod rng;

@@ -1,0 +1,21 @@
+//! The synthetic deck camera: what the vehicle's camera sees, and the exact ground truth of
+//! every frame.
+//!
+//! The scene is the deck plane (the target painted on a procedural texture), the sea around it
+//! (its own texture, drifting with the waves), and sky above the horizon. Rendering casts one
+//! ray per pixel: the rays are worked out once per camera (lens distortion included, so a frame
+//! matches its calibration), rotated into the world for each frame and intersected with the
+//! deck plane. Textures are mip-mapped and sampled trilinearly with a level of detail from each
+//! pixel's footprint on the plane, so distant texture is filtered, not aliased.
+//!
+//! Frames: world NED, body FRD, camera OpenCV; the deck frame is the target's (origin at its
+//! centre, axes parallel to the world's). Views carry the vehicle's pose and the deck's position.
+
+mod noise;
+mod render;
+mod texture;
+mod truth;
+
+pub use render::{CameraView, RenderSettings, Renderer};
+pub use texture::{Addressing, MipTexture};
+pub use truth::{FrameTruth, ViewRates, frame_truth, pixel_velocity, project_deck_point};

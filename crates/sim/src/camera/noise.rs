@@ -1,0 +1,105 @@
+//! Seeded value noise for the procedural textures: a lattice of hashed random values,
+//! interpolated smoothly, summed over octaves. Optionally periodic, so a tile repeats without a
+//! seam.
+
+/// A well-mixed 64-bit hash (SplitMix64's finaliser).
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The lattice value at `(x, y)` for `seed`, uniform in [0, 1).
+fn lattice(x: i64, y: i64, seed: u64) -> f64 {
+    let h = mix(seed
+        ^ mix((x as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ (y as u64).wrapping_add(0x632b_e59b_d9b4_e019)));
+    (h >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Value noise at `(x, y)` (lattice units), in [0, 1]. With `period` the lattice repeats every
+/// `period` cells in both directions.
+pub fn value_noise(x: f64, y: f64, seed: u64, period: Option<i64>) -> f64 {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    // Smootherstep: C² across cells, so gradients (what optical flow tracks) have no creases.
+    let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
+    let (sx, sy) = (fade(fx), fade(fy));
+    let (xi, yi) = (x0 as i64, y0 as i64);
+    let at = |dx: i64, dy: i64| {
+        let (mut cx, mut cy) = (xi + dx, yi + dy);
+        if let Some(p) = period {
+            cx = cx.rem_euclid(p);
+            cy = cy.rem_euclid(p);
+        }
+        lattice(cx, cy, seed)
+    };
+    let top = at(0, 0) + sx * (at(1, 0) - at(0, 0));
+    let bottom = at(0, 1) + sx * (at(1, 1) - at(0, 1));
+    top + sy * (bottom - top)
+}
+
+/// Sum of `octaves` of value noise, the first with cells of `cell_m`, each next one twice as
+/// fine and half as strong; normalised to [0, 1]. With `period_m` the result tiles with that
+/// period (which must be a whole number of the coarsest cells).
+pub fn fractal_noise(
+    x_m: f64,
+    y_m: f64,
+    cell_m: f64,
+    octaves: u32,
+    seed: u64,
+    period_m: Option<f64>,
+) -> f64 {
+    let (mut sum, mut norm, mut amplitude, mut frequency) = (0.0, 0.0, 1.0, 1.0 / cell_m);
+    for octave in 0..octaves {
+        let period = period_m.map(|p| (p * frequency).round() as i64);
+        sum += amplitude
+            * value_noise(
+                x_m * frequency,
+                y_m * frequency,
+                mix(seed.wrapping_add(u64::from(octave))),
+                period,
+            );
+        norm += amplitude;
+        amplitude *= 0.5;
+        frequency *= 2.0;
+    }
+    sum / norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_is_bounded_deterministic_and_seed_dependent() {
+        let mut distinct = 0;
+        for k in 0..1000 {
+            let (x, y) = (k as f64 * 0.37, k as f64 * 0.91);
+            let a = fractal_noise(x, y, 1.0, 5, 3, None);
+            assert!((0.0..=1.0).contains(&a));
+            assert_eq!(a.to_bits(), fractal_noise(x, y, 1.0, 5, 3, None).to_bits());
+            if (a - fractal_noise(x, y, 1.0, 5, 4, None)).abs() > 1e-3 {
+                distinct += 1;
+            }
+        }
+        assert!(distinct > 900);
+    }
+
+    #[test]
+    fn periodic_noise_tiles_without_a_seam() {
+        for k in 0..50 {
+            let (x, y) = (k as f64 * 0.13, k as f64 * 0.29);
+            let a = fractal_noise(x, y, 0.5, 4, 9, Some(8.0));
+            let b = fractal_noise(x + 8.0, y - 16.0, 0.5, 4, 9, Some(8.0));
+            assert!((a - b).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn noise_is_continuous() {
+        let a = fractal_noise(3.0, 4.0, 1.0, 6, 1, None);
+        let b = fractal_noise(3.0 + 1e-7, 4.0, 1.0, 6, 1, None);
+        assert!((a - b).abs() < 1e-4);
+    }
+}

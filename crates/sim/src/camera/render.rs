@@ -1,0 +1,375 @@
+//! The ray-cast renderer.
+
+use image::{GrayImage, RgbImage};
+use nalgebra::{Matrix3, Point2, UnitQuaternion, Vector2, Vector3};
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use deckland_vision::camera::{CameraModel, CameraMount};
+use deckland_vision::target::{Paint, TargetLayout};
+
+use super::noise::fractal_noise;
+use super::texture::{Addressing, MipTexture, fast_log2, pack_rgb, unpack_rgb};
+
+/// Rays longer than this (m) see the horizon haze, not the sea.
+const FAR_M: f32 = 5_000.0;
+
+/// Appearance and sensor settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderSettings {
+    /// Size of a deck texel (m). 5 mm keeps texture under every pixel down to the 0.4 m cut
+    /// height of a 90° camera, and puts the default target's edges on texel boundaries.
+    pub deck_texel_m: f64,
+    /// Size of a sea texel (m).
+    pub sea_texel_m: f64,
+    /// Drift of the sea texture, the waves' apparent motion (world NED, m/s).
+    pub sea_drift_mps: Vector2<f64>,
+    /// Seed of the textures and the sensor noise.
+    pub seed: u64,
+    /// Multiplies every pixel value (1 = nominal exposure).
+    pub brightness_gain: f64,
+    /// Standard deviation of additive Gaussian sensor noise, as a fraction of full scale.
+    pub noise_std: f64,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            deck_texel_m: 0.005,
+            sea_texel_m: 0.02,
+            // A light swell running toward the south-east.
+            sea_drift_mps: Vector2::new(0.6, 0.35),
+            seed: 1,
+            brightness_gain: 1.0,
+            noise_std: 0.0,
+        }
+    }
+}
+
+/// Where the camera is, and where the deck is, at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraView {
+    /// Vehicle attitude.
+    pub world_from_body: UnitQuaternion<f64>,
+    /// Vehicle position (NED, m).
+    pub body_position_in_world_m: Vector3<f64>,
+    /// Target centre (NED, m); the deck plane is level through it.
+    pub deck_position_in_world_m: Vector3<f64>,
+    /// Time (s), for the sea's drift.
+    pub time_s: f64,
+}
+
+/// A camera, a target and the textures to draw them with.
+#[derive(Debug, Clone)]
+pub struct Renderer {
+    model: CameraModel,
+    mount: CameraMount,
+    /// Per pixel, row-major: the unit ray in the camera frame and the pixel's angular size (rad);
+    /// a zero ray marks a pixel whose distortion cannot be inverted.
+    rays: Vec<[f32; 4]>,
+    deck: MipTexture,
+    deck_half_size_m: Vector2<f32>,
+    deck_texel_m: f32,
+    sea: MipTexture,
+    sea_texel_m: f32,
+    sky: [u32; 65],
+    settings: RenderSettings,
+}
+
+/// Sky colour by elevation: 64 steps from pale haze at the horizon to deeper blue overhead.
+fn sky_palette() -> [u32; 65] {
+    std::array::from_fn(|i| {
+        let t = (i as f32 / 64.0).sqrt();
+        pack_rgb([0.78 - 0.42 * t, 0.82 - 0.30 * t, 0.86 - 0.06 * t])
+    })
+}
+
+impl Renderer {
+    /// Prepares the ray table and bakes the textures (a fraction of a second for the default deck).
+    pub fn new(
+        model: CameraModel,
+        mount: CameraMount,
+        layout: &TargetLayout,
+        settings: RenderSettings,
+    ) -> Self {
+        let rays = ray_table(&model);
+        let deck = bake_deck(layout, settings.deck_texel_m, settings.seed);
+        let sea = bake_sea(settings.sea_texel_m, settings.seed);
+        Self {
+            model,
+            mount,
+            rays,
+            deck,
+            deck_half_size_m: (layout.deck_size_m * 0.5).cast::<f32>(),
+            deck_texel_m: settings.deck_texel_m as f32,
+            sea,
+            sea_texel_m: settings.sea_texel_m as f32,
+            sky: sky_palette(),
+            settings,
+        }
+    }
+
+    /// The camera model.
+    pub fn model(&self) -> &CameraModel {
+        &self.model
+    }
+
+    /// The camera mount.
+    pub fn mount(&self) -> &CameraMount {
+        &self.mount
+    }
+
+    /// Image size (px).
+    pub fn size(&self) -> (u32, u32) {
+        (
+            self.model.intrinsics().width_px,
+            self.model.intrinsics().height_px,
+        )
+    }
+
+    /// The packed colour of every pixel for one view, handed to `put` with the pixel index.
+    fn shade(&self, view: &CameraView, mut put: impl FnMut(usize, u32)) {
+        let world_from_camera =
+            (view.world_from_body * self.mount.camera_from_body.inverse()).to_rotation_matrix();
+        let rotation: Matrix3<f32> = world_from_camera.matrix().cast::<f32>();
+        let camera_in_world = view.body_position_in_world_m
+            + view
+                .world_from_body
+                .transform_vector(&self.mount.camera_position_in_body_m);
+        // Everything relative to the target centre, in f32 (metres within a few km of it).
+        let camera = (camera_in_world - view.deck_position_in_world_m).cast::<f32>();
+        let height = -camera.z;
+        // Sea texture coordinates of the target centre, reduced to one tile, plus enough whole
+        // tiles that every coordinate within the far limit stays positive.
+        let tile_m = self.sea_texel_m as f64 * self.sea.width() as f64;
+        let margin_tiles = (FAR_M as f64 / tile_m).ceil() + 1.0;
+        let sea_origin = (view.deck_position_in_world_m.xy()
+            - self.settings.sea_drift_mps * view.time_s)
+            .map(|c| c.rem_euclid(tile_m) + margin_tiles * tile_m)
+            / self.sea_texel_m as f64;
+        let sea_origin = sea_origin.cast::<f32>();
+        let inverse_deck_texel = 1.0 / self.deck_texel_m;
+        let inverse_sea_texel = 1.0 / self.sea_texel_m;
+        let half = self.deck_half_size_m;
+        let horizon = self.sky[0];
+        for (index, ray) in self.rays.iter().enumerate() {
+            let d = rotation * Vector3::new(ray[0], ray[1], ray[2]);
+            let colour = if ray[2] == 0.0 {
+                0
+            } else if d.z <= 1e-4 || height <= 0.0 {
+                self.sky[((-d.z).clamp(0.0, 1.0) * 64.0) as usize]
+            } else {
+                let t = height / d.z;
+                if t > FAR_M {
+                    horizon
+                } else {
+                    let (x, y) = (camera.x + t * d.x, camera.y + t * d.y);
+                    // Footprint along the ray's stretched direction: α t / cos(incidence).
+                    let footprint = ray[3] * t / d.z;
+                    if x.abs() <= half.x && y.abs() <= half.y {
+                        let lod = fast_log2(footprint * inverse_deck_texel);
+                        self.deck.sample(
+                            (y + half.y) * inverse_deck_texel,
+                            (half.x - x) * inverse_deck_texel,
+                            lod,
+                        )
+                    } else {
+                        let lod = fast_log2(footprint * inverse_sea_texel);
+                        self.sea.sample(
+                            sea_origin.y + y * inverse_sea_texel,
+                            sea_origin.x + x * inverse_sea_texel,
+                            lod,
+                        )
+                    }
+                }
+            };
+            put(index, colour);
+        }
+    }
+
+    /// Per-pixel RGB sums over `views` (several views along the exposure give motion blur).
+    fn accumulate(&self, views: &[CameraView]) -> Vec<[u32; 3]> {
+        let mut sums = vec![[0u32; 3]; self.rays.len()];
+        for view in views {
+            self.shade(view, |i, colour| {
+                let [r, g, b] = unpack_rgb(colour);
+                let s = &mut sums[i];
+                s[0] += u32::from(r);
+                s[1] += u32::from(g);
+                s[2] += u32::from(b);
+            });
+        }
+        sums
+    }
+
+    fn sensor(&self, frame_index: u64) -> Option<(ChaCha8Rng, Normal<f32>)> {
+        (self.settings.noise_std > 0.0).then(|| {
+            let rng = ChaCha8Rng::seed_from_u64(
+                self.settings.seed ^ frame_index.wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            );
+            let normal = Normal::new(0.0, 255.0 * self.settings.noise_std as f32)
+                .unwrap_or_else(|_| unreachable!("std > 0"));
+            (rng, normal)
+        })
+    }
+
+    /// Applies exposure gain and sensor noise to one 8-bit value (in its own scale).
+    fn expose(&self, value: f32, noise: &mut Option<(ChaCha8Rng, Normal<f32>)>) -> u8 {
+        let mut v = value * self.settings.brightness_gain as f32;
+        if let Some((rng, normal)) = noise.as_mut() {
+            v += normal.sample(rng);
+        }
+        (v.clamp(0.0, 255.0) + 0.5) as u8
+    }
+
+    fn plain_sensor(&self) -> bool {
+        self.settings.noise_std <= 0.0 && self.settings.brightness_gain == 1.0
+    }
+
+    /// Renders an RGB frame averaged over `views` (one view: sharp; several spread over the
+    /// exposure: motion blur) into `out`, resized if needed. `frame_index` seeds the sensor
+    /// noise, so a frame is reproducible.
+    pub fn render_rgb(&self, views: &[CameraView], frame_index: u64, out: &mut RgbImage) {
+        let (w, h) = self.size();
+        if out.dimensions() != (w, h) {
+            *out = RgbImage::new(w, h);
+        }
+        let buffer: &mut [u8] = out;
+        if views.len() == 1 && self.plain_sensor() {
+            self.shade(&views[0], |i, colour| {
+                buffer[3 * i..3 * i + 3].copy_from_slice(&unpack_rgb(colour))
+            });
+            return;
+        }
+        let sums = self.accumulate(views);
+        let scale = 1.0 / views.len().max(1) as f32;
+        let mut noise = self.sensor(frame_index);
+        for (sum, pixel) in sums.iter().zip(buffer.chunks_exact_mut(3)) {
+            for c in 0..3 {
+                pixel[c] = self.expose(sum[c] as f32 * scale, &mut noise);
+            }
+        }
+    }
+
+    /// Renders a grey frame (Rec. 601 luma) averaged over `views` into `out`.
+    pub fn render_gray(&self, views: &[CameraView], frame_index: u64, out: &mut GrayImage) {
+        let (w, h) = self.size();
+        if out.dimensions() != (w, h) {
+            *out = GrayImage::new(w, h);
+        }
+        let buffer: &mut [u8] = out;
+        // Rec. 601 weights in 1/256: 77 R + 150 G + 29 B.
+        let luma = |[r, g, b]: [u32; 3]| 77 * r + 150 * g + 29 * b;
+        if views.len() == 1 && self.plain_sensor() {
+            self.shade(&views[0], |i, colour| {
+                let [r, g, b] = unpack_rgb(colour);
+                buffer[i] = ((luma([u32::from(r), u32::from(g), u32::from(b)]) + 128) >> 8) as u8;
+            });
+            return;
+        }
+        let sums = self.accumulate(views);
+        let scale = 1.0 / (256.0 * views.len().max(1) as f32);
+        let mut noise = self.sensor(frame_index);
+        for (sum, pixel) in sums.iter().zip(buffer.iter_mut()) {
+            *pixel = self.expose(luma(*sum) as f32 * scale, &mut noise);
+        }
+    }
+}
+
+/// The unit ray and angular size of every pixel centre.
+fn ray_table(model: &CameraModel) -> Vec<[f32; 4]> {
+    let (w, h) = (model.intrinsics().width_px, model.intrinsics().height_px);
+    let mut rays = Vec::with_capacity((w * h) as usize);
+    for v in 0..h {
+        for u in 0..w {
+            let (uf, vf) = (f64::from(u), f64::from(v));
+            let ray = model.pixel_to_ray(&Point2::new(uf, vf));
+            let across = model.pixel_to_ray(&Point2::new(uf + 1.0, vf));
+            let down = model.pixel_to_ray(&Point2::new(uf, vf + 1.0));
+            rays.push(match (ray, across, down) {
+                (Some(r), Some(a), Some(d)) => {
+                    let size = r
+                        .dot(&a)
+                        .clamp(-1.0, 1.0)
+                        .acos()
+                        .max(r.dot(&d).clamp(-1.0, 1.0).acos());
+                    [r.x as f32, r.y as f32, r.z as f32, size as f32]
+                }
+                (Some(r), _, _) => {
+                    let k = model.intrinsics();
+                    [
+                        r.x as f32,
+                        r.y as f32,
+                        r.z as f32,
+                        (1.0 / k.fx_px.min(k.fy_px)) as f32,
+                    ]
+                }
+                _ => [0.0; 4],
+            });
+        }
+    }
+    rays
+}
+
+/// Texel colours of the deck: the target's paint, over a painted steel deck textured with
+/// fractal noise from 1 cm to 1 m (rich, non-repeating texture for optical flow).
+fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
+    let width = (layout.deck_size_m.y / texel_m).round().max(1.0) as usize;
+    let height = (layout.deck_size_m.x / texel_m).round().max(1.0) as usize;
+    let (half_x, half_y) = (0.5 * layout.deck_size_m.x, 0.5 * layout.deck_size_m.y);
+    let mut rgb = Vec::with_capacity(width * height);
+    for row in 0..height {
+        for column in 0..width {
+            // Texel centre, deck frame: columns run east, rows run south.
+            let y = -half_y + (column as f64 + 0.5) * texel_m;
+            let x = half_x - (row as f64 + 0.5) * texel_m;
+            let grain = fractal_noise(x, y, 0.9, 7, seed, None);
+            let stain = fractal_noise(x, y, 3.0, 3, seed.wrapping_add(101), None);
+            // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
+            let mut colour = [0.0f64; 3];
+            for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+                let p = Vector2::new(x + dx * texel_m, y + dy * texel_m);
+                let c = match layout.paint_at(&p) {
+                    Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
+                    Paint::Black => [0.05, 0.05, 0.05],
+                    Paint::White => [0.93, 0.93, 0.91],
+                    Paint::Deck | Paint::OffDeck => {
+                        let shade = 0.35 + 0.75 * grain;
+                        [
+                            0.40 * shade + 0.05 * stain,
+                            0.43 * shade + 0.03 * stain,
+                            0.41 * shade,
+                        ]
+                    }
+                };
+                for k in 0..3 {
+                    colour[k] += 0.25 * c[k];
+                }
+            }
+            rgb.push(pack_rgb(colour.map(|v| v as f32)));
+        }
+    }
+    MipTexture::new(width, height, rgb, Addressing::Clamp)
+}
+
+/// A 1024 × 1024 seamless tile of sea.
+fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
+    let size = 1024;
+    let period = size as f64 * texel_m;
+    let mut rgb = Vec::with_capacity(size * size);
+    for row in 0..size {
+        for column in 0..size {
+            let (x, y) = (row as f64 * texel_m, column as f64 * texel_m);
+            let swell = fractal_noise(x, y, period / 8.0, 6, seed.wrapping_add(7), Some(period));
+            let ripple = fractal_noise(x, y, period / 64.0, 3, seed.wrapping_add(8), Some(period));
+            let v = 0.45 * swell + 0.55 * ripple;
+            rgb.push(pack_rgb([
+                (0.03 + 0.10 * v) as f32,
+                (0.14 + 0.22 * v) as f32,
+                (0.24 + 0.28 * v) as f32,
+            ]));
+        }
+    }
+    MipTexture::new(size, size, rgb, Addressing::Wrap)
+}

@@ -1,0 +1,291 @@
+//! Mip-mapped RGB textures with trilinear sampling, the renderer's anti-aliasing.
+//!
+//! A texture is a chain of levels, each half the size of the one before, made by averaging
+//! 2 × 2 texels. Sampling at a level of detail `lod` (log₂ of the footprint in texels) blends
+//! bilinear samples of the two nearest levels, so a texture seen from far away is filtered
+//! instead of aliased, and the filtering changes smoothly as the camera moves (no popping to
+//! confuse optical flow).
+//!
+//! Texels are packed RGBA8 and filtered in integer arithmetic, two channels per multiply
+//! (`0x00BB00RR` and `0x00AA00GG` lanes), with coordinates and weights in 1/256 of a texel and
+//! of a level: no float↔int round trips and no library calls on the per-pixel path.
+
+/// How coordinates outside the texture are treated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Addressing {
+    /// Repeat (sizes must be powers of two): the sea tile.
+    Wrap,
+    /// Hold the edge texel: the deck (whose edge the renderer handles itself).
+    Clamp,
+}
+
+/// Sub-texel and sub-level resolution: 8 fractional bits.
+pub const FRACTION_BITS: u32 = 8;
+const ONE: i32 = 1 << FRACTION_BITS;
+
+/// Packs RGB in [0, 1] into 0x00BBGGRR.
+pub fn pack_rgb(rgb: [f32; 3]) -> u32 {
+    let byte = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u32;
+    byte(rgb[0]) | byte(rgb[1]) << 8 | byte(rgb[2]) << 16
+}
+
+/// Unpacks 0x00BBGGRR into bytes.
+pub fn unpack_rgb(texel: u32) -> [u8; 3] {
+    [texel as u8, (texel >> 8) as u8, (texel >> 16) as u8]
+}
+
+/// `a + (b − a) · w/256` on each byte of two packed texels, rounded, `w` in [0, 256].
+#[inline]
+fn lerp_packed(a: u32, b: u32, w: u32) -> u32 {
+    const LOW: u32 = 0x00ff_00ff;
+    const HALF: u32 = 0x0080_0080;
+    let inverse = 256 - w;
+    let red_blue = (((a & LOW) * inverse + (b & LOW) * w + HALF) >> 8) & LOW;
+    let green_alpha = ((((a >> 8) & LOW) * inverse + ((b >> 8) & LOW) * w + HALF) >> 8) & LOW;
+    red_blue | green_alpha << 8
+}
+
+/// One level.
+#[derive(Debug, Clone, PartialEq)]
+struct Level {
+    width: i32,
+    height: i32,
+    texels: Vec<u32>,
+}
+
+impl Level {
+    fn downsampled(&self) -> Level {
+        let (width, height) = ((self.width / 2).max(1), (self.height / 2).max(1));
+        let mut texels = Vec::with_capacity((width * height) as usize);
+        for y in 0..height {
+            for x in 0..width {
+                let mut sum = [0u32; 3];
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let sx = (2 * x + dx).min(self.width - 1);
+                    let sy = (2 * y + dy).min(self.height - 1);
+                    let t = unpack_rgb(self.texels[(sy * self.width + sx) as usize]);
+                    for c in 0..3 {
+                        sum[c] += u32::from(t[c]);
+                    }
+                }
+                let [r, g, b] = sum.map(|s| (s + 2) / 4);
+                texels.push(r | g << 8 | b << 16);
+            }
+        }
+        Level {
+            width,
+            height,
+            texels,
+        }
+    }
+}
+
+/// A mip chain.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MipTexture {
+    levels: Vec<Level>,
+    addressing: Addressing,
+}
+
+impl MipTexture {
+    /// Builds the chain from a full-resolution image of packed texels (row-major).
+    pub fn new(width: usize, height: usize, texels: Vec<u32>, addressing: Addressing) -> Self {
+        assert_eq!(texels.len(), width * height, "texture size mismatch");
+        assert!(width <= 1 << 20 && height <= 1 << 20, "texture too large");
+        if addressing == Addressing::Wrap {
+            assert!(
+                width.is_power_of_two() && height.is_power_of_two(),
+                "wrapped textures need power-of-two sizes"
+            );
+        }
+        let mut levels = vec![Level {
+            width: width as i32,
+            height: height as i32,
+            texels,
+        }];
+        while levels.last().is_some_and(|l| l.width > 1 || l.height > 1) {
+            let next = levels.last().map(Level::downsampled);
+            levels.extend(next);
+        }
+        Self { levels, addressing }
+    }
+
+    /// Width of the finest level (texels).
+    pub fn width(&self) -> usize {
+        self.levels[0].width as usize
+    }
+
+    /// Height of the finest level (texels).
+    pub fn height(&self) -> usize {
+        self.levels[0].height as usize
+    }
+
+    /// Number of levels.
+    pub fn level_count(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Bilinear sample of `level` at finest-level coordinates `(x, y)` in 1/256 texel.
+    #[inline]
+    fn bilinear(&self, level: usize, x: i32, y: i32) -> u32 {
+        let l = &self.levels[level];
+        // This level's coordinates, shifted so texel centres fall on whole numbers.
+        let (x, y) = ((x >> level) - ONE / 2, (y >> level) - ONE / 2);
+        let (xi, yi) = (x >> FRACTION_BITS, y >> FRACTION_BITS);
+        let (fx, fy) = ((x & (ONE - 1)) as u32, (y & (ONE - 1)) as u32);
+        let (x0, x1, y0, y1) = match self.addressing {
+            Addressing::Wrap => {
+                let (mw, mh) = (l.width - 1, l.height - 1);
+                (xi & mw, (xi + 1) & mw, yi & mh, (yi + 1) & mh)
+            }
+            Addressing::Clamp => {
+                let clamp = |v: i32, hi: i32| v.clamp(0, hi - 1);
+                (
+                    clamp(xi, l.width),
+                    clamp(xi + 1, l.width),
+                    clamp(yi, l.height),
+                    clamp(yi + 1, l.height),
+                )
+            }
+        };
+        let (row0, row1) = ((y0 * l.width) as usize, (y1 * l.width) as usize);
+        let top = lerp_packed(
+            l.texels[row0 + x0 as usize],
+            l.texels[row0 + x1 as usize],
+            fx,
+        );
+        let bottom = lerp_packed(
+            l.texels[row1 + x0 as usize],
+            l.texels[row1 + x1 as usize],
+            fx,
+        );
+        lerp_packed(top, bottom, fy)
+    }
+
+    /// Trilinear sample at finest-level texel coordinates `(u, v)` (texel centres at
+    /// integer + 0.5) and level of detail `lod` (0 = finest; clamped to the chain). Returns a
+    /// packed texel.
+    #[inline]
+    pub fn sample(&self, u: f32, v: f32, lod: f32) -> u32 {
+        let (x, y) = ((u * ONE as f32) as i32, (v * ONE as f32) as i32);
+        let top = ((self.levels.len() - 1) as i32) << FRACTION_BITS;
+        let lod = ((lod * ONE as f32) as i32).clamp(0, top);
+        let level = (lod >> FRACTION_BITS) as usize;
+        let blend = (lod & (ONE - 1)) as u32;
+        let a = self.bilinear(level, x, y);
+        if blend == 0 {
+            return a;
+        }
+        lerp_packed(a, self.bilinear(level + 1, x, y), blend)
+    }
+}
+
+/// `log₂ x` for positive `x` from the float's bits: exact at powers of two, linear between,
+/// continuous and increasing, within 0.09 of the true value. Enough to pick mip levels.
+#[inline]
+pub fn fast_log2(x: f32) -> f32 {
+    (x.max(1e-30).to_bits() as f32) * (1.0 / (1u32 << 23) as f32) - 127.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const WHITE: u32 = 0x00ff_ffff;
+
+    fn checker(size: usize) -> MipTexture {
+        let texels = (0..size * size)
+            .map(|i| {
+                if (i % size + i / size).is_multiple_of(2) {
+                    WHITE
+                } else {
+                    0
+                }
+            })
+            .collect();
+        MipTexture::new(size, size, texels, Addressing::Wrap)
+    }
+
+    fn red(texel: u32) -> f32 {
+        f32::from(unpack_rgb(texel)[0]) / 255.0
+    }
+
+    #[test]
+    fn packed_lerp_matches_per_channel_arithmetic() {
+        let (a, b) = (pack_rgb([0.1, 0.5, 0.9]), pack_rgb([0.8, 0.2, 0.0]));
+        for w in [0u32, 1, 77, 128, 255, 256] {
+            let mixed = unpack_rgb(lerp_packed(a, b, w));
+            for (c, value) in mixed.iter().enumerate() {
+                let (x, y) = (f64::from(unpack_rgb(a)[c]), f64::from(unpack_rgb(b)[c]));
+                let exact = x + (y - x) * f64::from(w) / 256.0;
+                assert!(
+                    (f64::from(*value) - exact).abs() <= 0.5 + 1e-9,
+                    "w {w} channel {c}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn chain_goes_down_to_one_texel_and_preserves_the_mean() {
+        let t = checker(64);
+        assert_eq!(t.level_count(), 7);
+        assert!((red(t.sample(0.0, 0.0, 6.0)) - 0.5).abs() < 0.01);
+    }
+
+    #[test]
+    fn sampling_at_texel_centres_returns_the_texels() {
+        let t = checker(8);
+        assert_eq!(t.sample(0.5, 0.5, 0.0), WHITE);
+        assert_eq!(t.sample(1.5, 0.5, 0.0), 0);
+        // Halfway between two texels: their average.
+        assert!((red(t.sample(1.0, 0.5, 0.0)) - 0.5).abs() < 0.01);
+    }
+
+    #[test]
+    fn a_checkerboard_seen_from_far_is_grey_not_aliased() {
+        // Point sampling a fine checkerboard at a coarse stride aliases to all white or all
+        // black; the mip chain gives the average.
+        let t = checker(256);
+        for k in 0..32 {
+            let u = 0.5 + 8.0 * k as f32;
+            assert!((red(t.sample(u, u, 3.0)) - 0.5).abs() < 0.01);
+        }
+    }
+
+    #[test]
+    fn fast_log2_is_exact_at_powers_of_two_and_close_between() {
+        for k in -10..10 {
+            let x = 2f32.powi(k);
+            assert_eq!(fast_log2(x), k as f32);
+            let mid = 1.5 * x;
+            assert!((fast_log2(mid) - mid.log2()).abs() < 0.09);
+            assert!(fast_log2(mid) > fast_log2(x) && fast_log2(mid) < fast_log2(2.0 * x));
+        }
+    }
+
+    #[test]
+    fn level_of_detail_blends_continuously() {
+        let t = checker(64);
+        let a = red(t.sample(10.3, 20.7, 1.99));
+        let b = red(t.sample(10.3, 20.7, 2.01));
+        assert!((a - b).abs() < 0.02, "{a} vs {b}");
+    }
+
+    #[test]
+    fn wrapping_repeats_and_clamping_holds_the_edge() {
+        let t = checker(8);
+        assert_eq!(
+            t.sample(0.5 + 8.0, 0.5 - 16.0, 0.0),
+            t.sample(0.5, 0.5, 0.0)
+        );
+        let ramp: Vec<u32> = (0..16)
+            .map(|i| pack_rgb([i as f32 / 15.0, 0.0, 0.0]))
+            .collect();
+        let clamped = MipTexture::new(4, 4, ramp, Addressing::Clamp);
+        assert_eq!(
+            clamped.sample(-30.0, 0.5, 0.0),
+            clamped.sample(0.5, 0.5, 0.0)
+        );
+    }
+}
