@@ -32,13 +32,20 @@ pub struct LandArgs {
     /// Do not draw the plots (faster when sweeping parameters).
     #[arg(long)]
     no_plots: bool,
+
+    /// Also render every camera frame of the run (at camera.rate_hz) as PNG into DIR/frames/.
+    #[arg(long)]
+    frames: bool,
 }
 
-fn load_scenario(args: &LandArgs) -> anyhow::Result<Scenario> {
-    let (text, origin) = match &args.scenario {
+/// Resolves a SCENARIO argument (a file, a built-in name, or nothing for the default) and
+/// applies the overrides; every failure is bad input.
+pub fn load_scenario(scenario: Option<&str>, overrides: &[String]) -> anyhow::Result<Scenario> {
+    let (text, origin, base_dir) = match scenario {
         None => (
             deckland_sim::DEFAULT_SCENARIO_TOML.to_string(),
             "built-in scenario `default`".to_string(),
+            None,
         ),
         Some(arg) => {
             let path = Path::new(arg);
@@ -46,9 +53,13 @@ fn load_scenario(args: &LandArgs) -> anyhow::Result<Scenario> {
                 let text = fs::read_to_string(path)
                     .with_context(|| format!("cannot read scenario file {}", path.display()))
                     .map_err(input_error)?;
-                (text, path.display().to_string())
+                (
+                    text,
+                    path.display().to_string(),
+                    path.parent().map(Path::to_path_buf),
+                )
             } else if let Some(text) = deckland_sim::built_in_scenario(arg) {
-                (text.to_string(), format!("built-in scenario `{arg}`"))
+                (text.to_string(), format!("built-in scenario `{arg}`"), None)
             } else {
                 return Err(input_error(anyhow::anyhow!(
                     "`{arg}` is neither a scenario file nor a built-in scenario (built-ins: {})",
@@ -57,7 +68,7 @@ fn load_scenario(args: &LandArgs) -> anyhow::Result<Scenario> {
             }
         }
     };
-    Scenario::from_toml(&text, &origin, &args.overrides).map_err(input_error)
+    Scenario::from_toml_in(&text, &origin, base_dir.as_deref(), overrides).map_err(input_error)
 }
 
 /// Makes sure `dir` can hold the outputs before anything runs: a path that is a file, or a
@@ -76,7 +87,7 @@ fn prepare_output_dir(dir: &Path) -> anyhow::Result<()> {
 
 /// Runs the command; `Ok(false)` when the run finished without landing within its limits.
 pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
-    let scenario = load_scenario(args)?;
+    let scenario = load_scenario(args.scenario.as_deref(), &args.overrides)?;
     let out_dir = args
         .out
         .clone()
@@ -102,6 +113,9 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
     }
 
     write_outputs(&out_dir, &scenario, &result, &summary, !args.no_plots)?;
+    if args.frames {
+        crate::render::write_run_frames(&out_dir.join("frames"), &scenario, &result.records)?;
+    }
     print_summary(&scenario, &summary, &out_dir, !args.no_plots);
     Ok(summary.landed && summary.within_limits)
 }

@@ -7,6 +7,7 @@
 
 mod land;
 mod plots;
+mod render;
 
 use std::process::ExitCode;
 
@@ -38,6 +39,8 @@ struct Cli {
 enum Command {
     /// Run a landing and write summary.json, trajectory.csv and plots/ to the output directory.
     Land(land::LandArgs),
+    /// Render the camera's view at one instant of a scenario to a PNG file.
+    Render(render::RenderArgs),
     /// List the built-in scenarios, or print one as TOML to start your own from.
     Scenarios {
         /// Print this built-in scenario's TOML instead of the list.
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Land(args) => land::run_land(&args),
+        Command::Render(args) => render::run_render(&args),
         Command::Scenarios { name } => list_scenarios(name.as_deref()).map(|()| true),
     };
     match result {

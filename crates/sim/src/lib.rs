@@ -14,6 +14,7 @@
 //! wires together (vehicle, vessel, ibvs) stay pure.
 
 pub mod camera;
+mod camera_config;
 mod measurement;
 mod overrides;
 mod rng;
@@ -23,6 +24,7 @@ mod schedule;
 mod summary;
 mod telemetry;
 
+pub use camera_config::{CameraSpec, RenderSpec};
 pub use measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
 pub use overrides::apply_override;
 pub use rng::{RngStream, stream_rng};

@@ -14,9 +14,11 @@ use deckland_vehicle::{
     Actuation, AttitudeGains, AutopilotParams, QuadrotorParams, RotorParams, VehicleError,
 };
 use deckland_vessel::{Axis, JonswapSpectrum, Sinusoid, VesselError};
-use deckland_vision::VisionError;
 use deckland_vision::target::TargetLayout;
 
+use crate::camera_config::{
+    CameraSpec, RawCamera, RawRender, RenderSpec, validate_camera, validate_render,
+};
 use crate::overrides::apply_override;
 
 /// The scenario `deckland land` runs when given none: a landing on a ship under way in a
@@ -127,6 +129,10 @@ struct RawScenario {
     disturbance: RawDisturbance,
     #[serde(default)]
     rates: RawRates,
+    #[serde(default)]
+    camera: RawCamera,
+    #[serde(default)]
+    render: RawRender,
 }
 
 fn default_seed() -> u64 {
@@ -503,6 +509,10 @@ pub struct Scenario {
     pub disturbance_force_in_world_n: Vector3<f64>,
     /// Loop rates.
     pub rates: Rates,
+    /// The downward camera.
+    pub camera: CameraSpec,
+    /// How camera frames are drawn.
+    pub render: RenderSpec,
 }
 
 impl Scenario {
@@ -513,6 +523,18 @@ impl Scenario {
         origin: &str,
         overrides: &[String],
     ) -> Result<Self, ScenarioError> {
+        Self::from_toml_in(text, origin, None, overrides)
+    }
+
+    /// As [`Scenario::from_toml`], with files the scenario names (a camera calibration)
+    /// resolved relative to `base_dir` (the scenario file's directory) instead of the working
+    /// directory.
+    pub fn from_toml_in(
+        text: &str,
+        origin: &str,
+        base_dir: Option<&std::path::Path>,
+        overrides: &[String],
+    ) -> Result<Self, ScenarioError> {
         let mut table: toml::Table = text
             .parse()
             .map_err(|e: toml::de::Error| syntax_error(text, origin, &e))?;
@@ -521,7 +543,7 @@ impl Scenario {
         }
         let raw: RawScenario =
             serde_path_to_error::deserialize(table).map_err(|e| field_error(origin, &e))?;
-        validate(raw, origin)
+        validate(raw, origin, base_dir)
     }
 
     /// The built-in default scenario.
@@ -568,11 +590,11 @@ fn syntax_error(text: &str, origin: &str, error: &toml::de::Error) -> ScenarioEr
 }
 
 /// Turns library range errors into scenario errors; the libraries name values by scenario key.
-trait IntoScenarioError<T> {
+pub(crate) trait IntoScenarioError<T> {
     fn in_scenario(self, origin: &str) -> Result<T, ScenarioError>;
 }
 
-fn invalid(
+pub(crate) fn invalid(
     origin: &str,
     key: &str,
     value: impl std::fmt::Display,
@@ -627,19 +649,6 @@ impl<T> IntoScenarioError<T> for Result<T, VesselError> {
     }
 }
 
-impl<T> IntoScenarioError<T> for Result<T, VisionError> {
-    fn in_scenario(self, origin: &str) -> Result<T, ScenarioError> {
-        self.map_err(|e| match e {
-            VisionError::OutOfRange {
-                name,
-                value,
-                allowed,
-            } => invalid(origin, name, value, allowed),
-            other => invalid(origin, "target", "(layout)", other.to_string()),
-        })
-    }
-}
-
 impl<T> IntoScenarioError<T> for Result<T, IbvsError> {
     fn in_scenario(self, origin: &str) -> Result<T, ScenarioError> {
         self.map_err(
@@ -652,7 +661,7 @@ impl<T> IntoScenarioError<T> for Result<T, IbvsError> {
     }
 }
 
-fn check(
+pub(crate) fn check(
     origin: &str,
     key: &str,
     value: f64,
@@ -667,7 +676,7 @@ fn check(
     }
 }
 
-fn check_vector(
+pub(crate) fn check_vector(
     origin: &str,
     key: &str,
     v: [f64; 3],
@@ -685,7 +694,11 @@ fn check_vector(
     }
 }
 
-fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
+fn validate(
+    raw: RawScenario,
+    origin: &str,
+    base_dir: Option<&std::path::Path>,
+) -> Result<Scenario, ScenarioError> {
     if raw.name.trim().is_empty()
         || raw.name.starts_with('.')
         || !raw
@@ -939,6 +952,9 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
         ));
     }
 
+    let camera = validate_camera(&raw.camera, origin, base_dir)?;
+    let render = validate_render(&raw.render, origin)?;
+
     Ok(Scenario {
         name: raw.name,
         description: raw.description,
@@ -956,6 +972,8 @@ fn validate(raw: RawScenario, origin: &str) -> Result<Scenario, ScenarioError> {
         autopilot,
         disturbance_force_in_world_n,
         rates,
+        camera,
+        render,
     })
 }
 

@@ -11,11 +11,13 @@
 //! Frames: world NED, body FRD, camera OpenCV; the deck frame is the target's (origin at its
 //! centre, axes parallel to the world's). Views carry the vehicle's pose and the deck's position.
 
+mod frames;
 mod noise;
 mod render;
 mod texture;
 mod truth;
 
+pub use frames::{exposure_views, scenario_renderer, view_at};
 pub use render::{CameraView, RenderSettings, Renderer};
 pub use texture::{Addressing, MipTexture};
 pub use truth::{FrameTruth, ViewRates, frame_truth, pixel_velocity, project_deck_point};

@@ -40,13 +40,15 @@ pub fn value_noise(x: f64, y: f64, seed: u64, period: Option<i64>) -> f64 {
 }
 
 /// Sum of `octaves` of value noise, the first with cells of `cell_m`, each next one twice as
-/// fine and half as strong; normalised to [0, 1]. With `period_m` the result tiles with that
-/// period (which must be a whole number of the coarsest cells).
+/// fine and `persistence` times as strong (0.5: the classic pink spectrum; higher keeps more
+/// fine detail); normalised to [0, 1]. With `period_m` the result tiles with that period
+/// (which must be a whole number of the coarsest cells).
 pub fn fractal_noise(
     x_m: f64,
     y_m: f64,
     cell_m: f64,
     octaves: u32,
+    persistence: f64,
     seed: u64,
     period_m: Option<f64>,
 ) -> f64 {
@@ -61,7 +63,7 @@ pub fn fractal_noise(
                 period,
             );
         norm += amplitude;
-        amplitude *= 0.5;
+        amplitude *= persistence;
         frequency *= 2.0;
     }
     sum / norm
@@ -76,10 +78,13 @@ mod tests {
         let mut distinct = 0;
         for k in 0..1000 {
             let (x, y) = (k as f64 * 0.37, k as f64 * 0.91);
-            let a = fractal_noise(x, y, 1.0, 5, 3, None);
+            let a = fractal_noise(x, y, 1.0, 5, 0.5, 3, None);
             assert!((0.0..=1.0).contains(&a));
-            assert_eq!(a.to_bits(), fractal_noise(x, y, 1.0, 5, 3, None).to_bits());
-            if (a - fractal_noise(x, y, 1.0, 5, 4, None)).abs() > 1e-3 {
+            assert_eq!(
+                a.to_bits(),
+                fractal_noise(x, y, 1.0, 5, 0.5, 3, None).to_bits()
+            );
+            if (a - fractal_noise(x, y, 1.0, 5, 0.5, 4, None)).abs() > 1e-3 {
                 distinct += 1;
             }
         }
@@ -90,16 +95,16 @@ mod tests {
     fn periodic_noise_tiles_without_a_seam() {
         for k in 0..50 {
             let (x, y) = (k as f64 * 0.13, k as f64 * 0.29);
-            let a = fractal_noise(x, y, 0.5, 4, 9, Some(8.0));
-            let b = fractal_noise(x + 8.0, y - 16.0, 0.5, 4, 9, Some(8.0));
+            let a = fractal_noise(x, y, 0.5, 4, 0.6, 9, Some(8.0));
+            let b = fractal_noise(x + 8.0, y - 16.0, 0.5, 4, 0.6, 9, Some(8.0));
             assert!((a - b).abs() < 1e-12);
         }
     }
 
     #[test]
     fn noise_is_continuous() {
-        let a = fractal_noise(3.0, 4.0, 1.0, 6, 1, None);
-        let b = fractal_noise(3.0 + 1e-7, 4.0, 1.0, 6, 1, None);
+        let a = fractal_noise(3.0, 4.0, 1.0, 6, 0.5, 1, None);
+        let b = fractal_noise(3.0 + 1e-7, 4.0, 1.0, 6, 0.5, 1, None);
         assert!((a - b).abs() < 1e-4);
     }
 }

@@ -324,8 +324,10 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
             // Texel centre, deck frame: columns run east, rows run south.
             let y = -half_y + (column as f64 + 0.5) * texel_m;
             let x = half_x - (row as f64 + 0.5) * texel_m;
-            let grain = fractal_noise(x, y, 0.9, 7, seed, None);
-            let stain = fractal_noise(x, y, 3.0, 3, seed.wrapping_add(101), None);
+            // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that
+            // optical flow has texture at every height; broad stains on top.
+            let grain = fractal_noise(x, y, 0.64, 8, 0.8, seed, None);
+            let stain = fractal_noise(x, y, 3.0, 3, 0.5, seed.wrapping_add(101), None);
             // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
             let mut colour = [0.0f64; 3];
             for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
@@ -335,7 +337,7 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
                     Paint::Black => [0.05, 0.05, 0.05],
                     Paint::White => [0.93, 0.93, 0.91],
                     Paint::Deck | Paint::OffDeck => {
-                        let shade = 0.35 + 0.75 * grain;
+                        let shade = 0.25 + 1.1 * grain;
                         [
                             0.40 * shade + 0.05 * stain,
                             0.43 * shade + 0.03 * stain,
@@ -361,8 +363,24 @@ fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
     for row in 0..size {
         for column in 0..size {
             let (x, y) = (row as f64 * texel_m, column as f64 * texel_m);
-            let swell = fractal_noise(x, y, period / 8.0, 6, seed.wrapping_add(7), Some(period));
-            let ripple = fractal_noise(x, y, period / 64.0, 3, seed.wrapping_add(8), Some(period));
+            let swell = fractal_noise(
+                x,
+                y,
+                period / 8.0,
+                6,
+                0.5,
+                seed.wrapping_add(7),
+                Some(period),
+            );
+            let ripple = fractal_noise(
+                x,
+                y,
+                period / 64.0,
+                3,
+                0.7,
+                seed.wrapping_add(8),
+                Some(period),
+            );
             let v = 0.45 * swell + 0.55 * ripple;
             rgb.push(pack_rgb([
                 (0.03 + 0.10 * v) as f32,

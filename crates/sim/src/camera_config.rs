@@ -1,0 +1,333 @@
+//! The `[camera]` and `[render]` sections of a scenario file.
+//!
+//! ```toml
+//! [camera]
+//! calibration_file = "cam.yaml"   # ROS/OpenCV camera_info YAML, relative to the scenario file;
+//!                                 # if set, the intrinsics keys below must be left out
+//! width_px = 640
+//! height_px = 480
+//! horizontal_fov_deg = 90.0       # square pixels, principal point at the centre; or give
+//! # fx_px, fy_px, cx_px, cy_px      # all four instead
+//! distortion = [-0.05, 0.0, 0.0, 0.0, 0.0]   # k1, k2, p1, p2, k3 (OpenCV plumb bob)
+//! rate_hz = 30.0
+//! mount_position_m = [0.0, 0.0, 0.0]         # optical centre in the body frame (FRD)
+//! mount_rotation_deg = [0.0, 0.0, 0.0]       # roll, pitch, yaw of the camera from straight
+//!                                            # down (ZYX, body axes); pitch > 0 looks ahead
+//!
+//! [render]
+//! deck_texel_m = 0.005
+//! noise_std = 0.0          # Gaussian sensor noise, fraction of full scale
+//! brightness_gain = 1.0
+//! exposure_ms = 0.0        # > 0: motion blur over the exposure
+//! blur_samples = 4
+//! ```
+
+use std::path::Path;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::Deserialize;
+
+use deckland_vehicle::EulerZyx;
+use deckland_vision::VisionError;
+use deckland_vision::camera::{
+    BrownConrady, CameraCalibration, CameraModel, CameraMount, PinholeIntrinsics,
+};
+
+use crate::scenario::{IntoScenarioError, ScenarioError, check, check_vector, invalid};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(crate) struct RawCamera {
+    calibration_file: Option<String>,
+    width_px: Option<i64>,
+    height_px: Option<i64>,
+    horizontal_fov_deg: Option<f64>,
+    fx_px: Option<f64>,
+    fy_px: Option<f64>,
+    cx_px: Option<f64>,
+    cy_px: Option<f64>,
+    distortion: Option<[f64; 5]>,
+    rate_hz: f64,
+    mount_position_m: [f64; 3],
+    mount_rotation_deg: [f64; 3],
+}
+
+impl Default for RawCamera {
+    fn default() -> Self {
+        Self {
+            calibration_file: None,
+            width_px: None,
+            height_px: None,
+            horizontal_fov_deg: None,
+            fx_px: None,
+            fy_px: None,
+            cx_px: None,
+            cy_px: None,
+            distortion: None,
+            // The paper's camera simulator ran at 30 frames per second.
+            rate_hz: 30.0,
+            mount_position_m: [0.0; 3],
+            mount_rotation_deg: [0.0; 3],
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(crate) struct RawRender {
+    deck_texel_m: f64,
+    noise_std: f64,
+    brightness_gain: f64,
+    exposure_ms: f64,
+    blur_samples: i64,
+}
+
+impl Default for RawRender {
+    fn default() -> Self {
+        Self {
+            deck_texel_m: 0.005,
+            noise_std: 0.0,
+            brightness_gain: 1.0,
+            exposure_ms: 0.0,
+            blur_samples: 4,
+        }
+    }
+}
+
+/// The camera of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSpec {
+    /// Intrinsics and distortion.
+    pub model: CameraModel,
+    /// Pose on the body.
+    pub mount: CameraMount,
+    /// Frame rate (Hz).
+    pub rate_hz: f64,
+}
+
+/// How frames are drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderSpec {
+    /// Deck texel size (m).
+    pub deck_texel_m: f64,
+    /// Sensor noise standard deviation (fraction of full scale).
+    pub noise_std: f64,
+    /// Exposure gain.
+    pub brightness_gain: f64,
+    /// Exposure time (s); 0 renders sharp frames.
+    pub exposure_s: f64,
+    /// Views averaged over the exposure.
+    pub blur_samples: usize,
+}
+
+/// The default camera: 640 × 480 with a 90° horizontal field of view and mild barrel
+/// distortion, a typical wide landing camera that keeps a 1 m target in view from 1 m up.
+fn default_intrinsics() -> PinholeIntrinsics {
+    PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians())
+}
+const DEFAULT_DISTORTION: [f64; 5] = [-0.05, 0.0, 0.0, 0.0, 0.0];
+
+impl<T> IntoScenarioError<T> for Result<T, VisionError> {
+    fn in_scenario(self, origin: &str) -> Result<T, ScenarioError> {
+        self.map_err(|e| match e {
+            VisionError::OutOfRange {
+                name,
+                value,
+                allowed,
+            } => invalid(origin, name, value, allowed),
+            other => invalid(
+                origin,
+                "camera.calibration_file",
+                "(file)",
+                other.to_string(),
+            ),
+        })
+    }
+}
+
+pub(crate) fn validate_camera(
+    raw: &RawCamera,
+    origin: &str,
+    base_dir: Option<&Path>,
+) -> Result<CameraSpec, ScenarioError> {
+    let model = match &raw.calibration_file {
+        Some(file) => {
+            for (key, present) in [
+                ("camera.width_px", raw.width_px.is_some()),
+                ("camera.height_px", raw.height_px.is_some()),
+                (
+                    "camera.horizontal_fov_deg",
+                    raw.horizontal_fov_deg.is_some(),
+                ),
+                ("camera.fx_px", raw.fx_px.is_some()),
+                ("camera.fy_px", raw.fy_px.is_some()),
+                ("camera.cx_px", raw.cx_px.is_some()),
+                ("camera.cy_px", raw.cy_px.is_some()),
+                ("camera.distortion", raw.distortion.is_some()),
+            ] {
+                if present {
+                    return Err(invalid(
+                        origin,
+                        key,
+                        "(set)",
+                        "must be left out when camera.calibration_file is given",
+                    ));
+                }
+            }
+            let path = base_dir.map_or_else(|| Path::new(file).to_path_buf(), |dir| dir.join(file));
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                invalid(
+                    origin,
+                    "camera.calibration_file",
+                    path.display(),
+                    format!("must be a readable file ({e})"),
+                )
+            })?;
+            let calibration = CameraCalibration::from_camera_info_yaml(&text).map_err(|e| {
+                invalid(
+                    origin,
+                    "camera.calibration_file",
+                    path.display(),
+                    format!("must be a valid camera_info file: {e}"),
+                )
+            })?;
+            calibration.model().in_scenario(origin)?
+        }
+        None => {
+            let size =
+                |key: &str, value: Option<i64>, default: u32| -> Result<u32, ScenarioError> {
+                    match value {
+                        None => Ok(default),
+                        Some(v) if (2..=16384).contains(&v) => Ok(v as u32),
+                        Some(v) => Err(invalid(origin, key, v, "[2, 16384] px")),
+                    }
+                };
+            let defaults = default_intrinsics();
+            let width_px = size("camera.width_px", raw.width_px, defaults.width_px)?;
+            let height_px = size("camera.height_px", raw.height_px, defaults.height_px)?;
+            let explicit = [raw.fx_px, raw.fy_px, raw.cx_px, raw.cy_px];
+            let intrinsics = if explicit.iter().all(Option::is_some) {
+                if raw.horizontal_fov_deg.is_some() {
+                    return Err(invalid(
+                        origin,
+                        "camera.horizontal_fov_deg",
+                        "(set)",
+                        "must be left out when fx_px, fy_px, cx_px and cy_px are given",
+                    ));
+                }
+                let [fx, fy, cx, cy] = explicit.map(|v| v.unwrap_or_default());
+                PinholeIntrinsics {
+                    fx_px: fx,
+                    fy_px: fy,
+                    cx_px: cx,
+                    cy_px: cy,
+                    width_px,
+                    height_px,
+                }
+            } else if explicit.iter().any(Option::is_some) {
+                return Err(invalid(
+                    origin,
+                    "camera.fx_px",
+                    "(partly set)",
+                    "fx_px, fy_px, cx_px and cy_px go together: give all four or none",
+                ));
+            } else {
+                let fov = check(
+                    origin,
+                    "camera.horizontal_fov_deg",
+                    raw.horizontal_fov_deg.unwrap_or(90.0),
+                    1.0,
+                    170.0,
+                    "[1, 170] degrees",
+                )?;
+                PinholeIntrinsics::from_horizontal_fov(width_px, height_px, fov.to_radians())
+            };
+            let [k1, k2, p1, p2, k3] = raw.distortion.unwrap_or(DEFAULT_DISTORTION);
+            CameraModel::new(intrinsics, BrownConrady { k1, k2, p1, p2, k3 }).in_scenario(origin)?
+        }
+    };
+    let rate_hz = check(
+        origin,
+        "camera.rate_hz",
+        raw.rate_hz,
+        0.1,
+        1000.0,
+        "[0.1, 1000] Hz",
+    )?;
+    let position = check_vector(
+        origin,
+        "camera.mount_position_m",
+        raw.mount_position_m,
+        10.0,
+    )?;
+    let rotation = check_vector(
+        origin,
+        "camera.mount_rotation_deg",
+        raw.mount_rotation_deg,
+        180.0,
+    )?;
+    let tilt: UnitQuaternion<f64> = EulerZyx {
+        roll_rad: rotation.x.to_radians(),
+        pitch_rad: rotation.y.to_radians(),
+        yaw_rad: rotation.z.to_radians(),
+    }
+    .world_from_body();
+    // The extra rotation acts in the body frame: body_from_camera = tilt · default body_from_camera.
+    let default = CameraMount::default();
+    let mount = CameraMount {
+        camera_from_body: default.camera_from_body * tilt.inverse(),
+        camera_position_in_body_m: Vector3::from(position),
+    };
+    Ok(CameraSpec {
+        model,
+        mount,
+        rate_hz,
+    })
+}
+
+pub(crate) fn validate_render(raw: &RawRender, origin: &str) -> Result<RenderSpec, ScenarioError> {
+    let blur_samples = raw.blur_samples;
+    if !(1..=64).contains(&blur_samples) {
+        return Err(invalid(
+            origin,
+            "render.blur_samples",
+            blur_samples,
+            "[1, 64]",
+        ));
+    }
+    Ok(RenderSpec {
+        deck_texel_m: check(
+            origin,
+            "render.deck_texel_m",
+            raw.deck_texel_m,
+            0.001,
+            0.5,
+            "[0.001, 0.5] m",
+        )?,
+        noise_std: check(
+            origin,
+            "render.noise_std",
+            raw.noise_std,
+            0.0,
+            0.5,
+            "[0, 0.5]",
+        )?,
+        brightness_gain: check(
+            origin,
+            "render.brightness_gain",
+            raw.brightness_gain,
+            0.05,
+            20.0,
+            "[0.05, 20]",
+        )?,
+        exposure_s: check(
+            origin,
+            "render.exposure_ms",
+            raw.exposure_ms,
+            0.0,
+            500.0,
+            "[0, 500] ms",
+        )? / 1e3,
+        blur_samples: blur_samples as usize,
+    })
+}
