@@ -268,3 +268,76 @@ fn scenarios_lists_the_built_ins_and_prints_one() {
     assert!(text.contains("name = \"paper-oscillating\""));
     assert_eq!(deckland(&["scenarios", "nope"]).status.code(), Some(2));
 }
+
+#[test]
+fn render_writes_the_cameras_view_as_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let rgb = dir.path().join("f.png");
+    let output = deckland(&[
+        "render",
+        "paper-oscillating",
+        "--time-s",
+        "2.5",
+        "-o",
+        rgb.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    let frame = image::open(&rgb).unwrap();
+    assert_eq!((frame.width(), frame.height()), (640, 480));
+    assert!(matches!(frame, image::DynamicImage::ImageRgb8(_)));
+
+    let grey = dir.path().join("g.png");
+    let output = deckland(&[
+        "render",
+        "--gray",
+        "-o",
+        grey.to_str().unwrap(),
+        "--set",
+        "camera.width_px=320",
+        "--set",
+        "camera.height_px=240",
+    ]);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    let frame = image::open(&grey).unwrap();
+    assert!(matches!(frame, image::DynamicImage::ImageLuma8(_)));
+    assert_eq!((frame.width(), frame.height()), (320, 240));
+}
+
+#[test]
+fn render_rejects_times_after_the_run_and_non_png_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let late = dir.path().join("late.png");
+    let output = deckland(&["render", "--time-s", "1000", "-o", late.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("after the end of the run"));
+    assert!(!late.exists());
+    let jpeg = dir.path().join("f.jpg");
+    let output = deckland(&["render", "-o", jpeg.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(!jpeg.exists());
+}
+
+#[test]
+fn land_with_frames_writes_one_png_per_camera_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let output = deckland(&[
+        "land",
+        "paper-oscillating",
+        "--no-plots",
+        "--frames",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "duration_s=0.3",
+        "--set",
+        "camera.width_px=160",
+        "--set",
+        "camera.height_px=120",
+    ]);
+    // A 0.3 s run does not land (exit 3) but still writes its frames: t = 0, 1/30, …, 0.3 s.
+    assert_eq!(output.status.code(), Some(3), "{}", stderr(&output));
+    let frames: Vec<_> = std::fs::read_dir(out.join("frames")).unwrap().collect();
+    assert_eq!(frames.len(), 10);
+    assert!(out.join("frames").join("frame_00009.png").exists());
+}

@@ -249,3 +249,61 @@ fn malformed_override_is_reported_as_such() {
     let e = error_text("name = \"x\"\n", &["controller.k3_mps"]);
     assert!(e.starts_with("--set controller.k3_mps:"), "{e}");
 }
+
+#[test]
+fn camera_sections_are_validated_with_their_keys() {
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["camera.calibration_file=no/such/file.yaml"],
+            "`camera.calibration_file`",
+        ),
+        (&["camera.fx_px=400"], "`camera.fx_px`"),
+        (
+            &["camera.horizontal_fov_deg=200"],
+            "`camera.horizontal_fov_deg`",
+        ),
+        (&["camera.width_px=1"], "`camera.width_px`"),
+        (
+            &["camera.distortion=[0.1, 0.0, 0.0]"],
+            "`camera.distortion`",
+        ),
+        (&["camera.rate_hz=0"], "`camera.rate_hz`"),
+        (&["render.blur_samples=0"], "`render.blur_samples`"),
+        (&["render.noise_std=-1"], "`render.noise_std`"),
+        (&["camera.lens=fisheye"], "`camera.lens`"),
+    ];
+    for (overrides, key) in cases {
+        let e = error_text("name = \"x\"\n", overrides);
+        assert!(e.contains(key), "expected {key} in: {e}");
+    }
+}
+
+#[test]
+fn a_calibration_file_sets_the_camera_relative_to_the_scenario_file() {
+    let dir = format!("{}/../vision/tests/data", env!("CARGO_MANIFEST_DIR"));
+    let text = "name = \"x\"\n[camera]\ncalibration_file = \"ros_camera_info.yaml\"\n";
+    let s = Scenario::from_toml_in(text, "x.toml", Some(std::path::Path::new(&dir)), &[]).unwrap();
+    assert_eq!(s.camera.model.intrinsics().fx_px, 520.5);
+    assert_eq!(s.camera.model.distortion().k1, -0.28);
+    // The intrinsics keys cannot also be given.
+    let both =
+        "name = \"x\"\n[camera]\ncalibration_file = \"ros_camera_info.yaml\"\nwidth_px = 320\n";
+    let e = Scenario::from_toml_in(both, "x.toml", Some(std::path::Path::new(&dir)), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`camera.width_px`"), "{e}");
+}
+
+#[test]
+fn mount_rotation_pitch_tilts_the_optical_axis_toward_the_nose() {
+    let s = load(
+        "name = \"x\"\n",
+        &["camera.mount_rotation_deg=[0.0, 30.0, 0.0]"],
+    )
+    .unwrap();
+    let axis = s.camera.mount.direction_in_body(&nalgebra::Vector3::z());
+    assert!(
+        (axis - nalgebra::Vector3::new(0.5, 0.0, 3f64.sqrt() / 2.0)).norm() < 1e-12,
+        "{axis:?}"
+    );
+}
