@@ -60,6 +60,21 @@ pub struct CameraView {
     pub time_s: f64,
 }
 
+/// What a pixel's ray meets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Surface {
+    /// The pixel has no ray (beyond the lens model's fold).
+    Invalid,
+    /// Above the horizon.
+    Sky,
+    /// The sea too far away to texture.
+    Horizon,
+    /// The deck, target included.
+    Deck,
+    /// The sea.
+    Sea,
+}
+
 /// A camera, a target and the textures to draw them with.
 #[derive(Debug, Clone)]
 pub struct Renderer {
@@ -153,38 +168,65 @@ impl Renderer {
         let inverse_sea_texel = 1.0 / self.sea_texel_m;
         let half = self.deck_half_size_m;
         let horizon = self.sky[0];
-        for (index, ray) in self.rays.iter().enumerate() {
-            let d = rotation * Vector3::new(ray[0], ray[1], ray[2]);
-            let colour = if ray[2] == 0.0 {
-                0
-            } else if d.z <= 1e-4 || height <= 0.0 {
-                self.sky[((-d.z).clamp(0.0, 1.0) * 64.0) as usize]
-            } else {
-                let t = height / d.z;
-                if t > FAR_M {
-                    horizon
+        let m = rotation;
+        // Two passes per chunk of pixels: the ray geometry first, in straight-line float code the
+        // compiler vectorises, then the texture lookups.
+        const CHUNK: usize = 64;
+        let mut kind = [Surface::Invalid; CHUNK];
+        let (mut us, mut vs, mut lods) = ([0.0f32; CHUNK], [0.0f32; CHUNK], [0.0f32; CHUNK]);
+        for (chunk, rays) in self.rays.chunks(CHUNK).enumerate() {
+            for (k, ray) in rays.iter().enumerate() {
+                let (rx, ry, rz) = (ray[0], ray[1], ray[2]);
+                let dx = m[(0, 0)] * rx + m[(0, 1)] * ry + m[(0, 2)] * rz;
+                let dy = m[(1, 0)] * rx + m[(1, 1)] * ry + m[(1, 2)] * rz;
+                let dz = m[(2, 0)] * rx + m[(2, 1)] * ry + m[(2, 2)] * rz;
+                let t = height / dz;
+                let (x, y) = (camera.x + t * dx, camera.y + t * dy);
+                // Footprint along the ray's stretched direction: α t / cos(incidence).
+                let footprint = ray[3] * t / dz;
+                let on_deck = x.abs() <= half.x && y.abs() <= half.y;
+                kind[k] = if rz == 0.0 {
+                    Surface::Invalid
+                } else if dz <= 1e-4 || height <= 0.0 {
+                    Surface::Sky
+                } else if t > FAR_M {
+                    Surface::Horizon
+                } else if on_deck {
+                    Surface::Deck
                 } else {
-                    let (x, y) = (camera.x + t * d.x, camera.y + t * d.y);
-                    // Footprint along the ray's stretched direction: α t / cos(incidence).
-                    let footprint = ray[3] * t / d.z;
-                    if x.abs() <= half.x && y.abs() <= half.y {
-                        let lod = fast_log2(footprint * inverse_deck_texel);
-                        self.deck.sample(
-                            (y + half.y) * inverse_deck_texel,
-                            (half.x - x) * inverse_deck_texel,
-                            lod,
-                        )
-                    } else {
-                        let lod = fast_log2(footprint * inverse_sea_texel);
-                        self.sea.sample(
-                            sea_origin.y + y * inverse_sea_texel,
-                            sea_origin.x + x * inverse_sea_texel,
-                            lod,
-                        )
-                    }
-                }
-            };
-            put(index, colour);
+                    Surface::Sea
+                };
+                let inverse_texel = if on_deck {
+                    inverse_deck_texel
+                } else {
+                    inverse_sea_texel
+                };
+                us[k] = if on_deck {
+                    (y + half.y) * inverse_deck_texel
+                } else {
+                    sea_origin.y + y * inverse_sea_texel
+                };
+                vs[k] = if on_deck {
+                    (half.x - x) * inverse_deck_texel
+                } else {
+                    sea_origin.x + x * inverse_sea_texel
+                };
+                lods[k] = if kind[k] == Surface::Sky {
+                    (-dz).clamp(0.0, 1.0)
+                } else {
+                    fast_log2(footprint * inverse_texel)
+                };
+            }
+            for k in 0..rays.len() {
+                let colour = match kind[k] {
+                    Surface::Invalid => 0,
+                    Surface::Sky => self.sky[(lods[k] * 64.0) as usize],
+                    Surface::Horizon => horizon,
+                    Surface::Deck => self.deck.sample(us[k], vs[k], lods[k]),
+                    Surface::Sea => self.sea.sample(us[k], vs[k], lods[k]),
+                };
+                put(chunk * CHUNK + k, colour);
+            }
         }
     }
 

@@ -35,7 +35,7 @@ pub fn unpack_rgb(texel: u32) -> [u8; 3] {
 }
 
 /// `a + (b − a) · w/256` on each byte of two packed texels, rounded, `w` in [0, 256].
-#[inline]
+#[inline(always)]
 fn lerp_packed(a: u32, b: u32, w: u32) -> u32 {
     const LOW: u32 = 0x00ff_00ff;
     const HALF: u32 = 0x0080_0080;
@@ -126,7 +126,9 @@ impl MipTexture {
     }
 
     /// Bilinear sample of `level` at finest-level coordinates `(x, y)` in 1/256 texel.
-    #[inline]
+    // Always inlined: the two bilinear samples of a trilinear lookup are independent, and
+    // inlined side by side their loads overlap.
+    #[inline(always)]
     fn bilinear(&self, level: usize, x: i32, y: i32) -> u32 {
         let l = &self.levels[level];
         // This level's coordinates, shifted so texel centres fall on whole numbers.
@@ -165,7 +167,7 @@ impl MipTexture {
     /// Trilinear sample at finest-level texel coordinates `(u, v)` (texel centres at
     /// integer + 0.5) and level of detail `lod` (0 = finest; clamped to the chain). Returns a
     /// packed texel.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, u: f32, v: f32, lod: f32) -> u32 {
         let (x, y) = ((u * ONE as f32) as i32, (v * ONE as f32) as i32);
         let top = ((self.levels.len() - 1) as i32) << FRACTION_BITS;
