@@ -229,7 +229,7 @@ pub(crate) fn validate_camera(
                     origin,
                     "camera.fx_px",
                     "(partly set)",
-                    "fx_px, fy_px, cx_px and cy_px go together: give all four or none",
+                    "must come with the other three of fx_px, fy_px, cx_px and cy_px (give all four or none)",
                 ));
             } else {
                 let fov = check(
