@@ -116,7 +116,7 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
     if args.frames {
         crate::render::write_run_frames(&out_dir.join("frames"), &scenario, &result.records)?;
     }
-    print_summary(&scenario, &summary, &out_dir, !args.no_plots);
+    print_summary(&scenario, &summary, &out_dir, !args.no_plots, args.frames);
     Ok(summary.landed && summary.within_limits)
 }
 
@@ -151,7 +151,13 @@ fn write_outputs(
     clippy::print_stdout,
     reason = "the human summary is this command's output"
 )]
-fn print_summary(scenario: &Scenario, summary: &RunSummary, out_dir: &Path, with_plots: bool) {
+fn print_summary(
+    scenario: &Scenario,
+    summary: &RunSummary,
+    out_dir: &Path,
+    with_plots: bool,
+    with_frames: bool,
+) {
     let limits = &summary.limits;
     println!(
         "deckland land: {} (seed {}, actuators {})",
@@ -220,6 +226,11 @@ fn print_summary(scenario: &Scenario, summary: &RunSummary, out_dir: &Path, with
     println!(
         "  wrote             {}/{{summary.json, trajectory.csv{}}}",
         out_dir.display(),
-        if with_plots { ", plots/" } else { "" }
+        match (with_plots, with_frames) {
+            (true, true) => ", plots/, frames/",
+            (true, false) => ", plots/",
+            (false, true) => ", frames/",
+            (false, false) => "",
+        }
     );
 }

@@ -117,24 +117,32 @@ pub fn run_render(args: &RenderArgs) -> anyhow::Result<bool> {
     Ok(true)
 }
 
-/// Renders every camera frame of a run into `dir` (frame_00000.png, …), reporting progress.
+/// Renders every camera frame of a run into `dir` (frame_00000.png, …), several frames at a time
+/// on all cores, reporting progress.
 #[allow(clippy::print_stderr, reason = "progress of a long job goes to stderr")]
 pub fn write_run_frames(
     dir: &Path,
     scenario: &Scenario,
     records: &[TelemetryRecord],
 ) -> anyhow::Result<()> {
+    use rayon::prelude::*;
     fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let end = records.last().map_or(0.0, |r| r.time_s);
     let count = (end * scenario.camera.rate_hz).floor() as u64 + 1;
     let renderer = scenario_renderer(scenario);
-    for k in 0..count {
-        let time_s = k as f64 / scenario.camera.rate_hz;
-        let path = dir.join(format!("frame_{k:05}.png"));
-        render_frame(&renderer, scenario, records, time_s, k, false, &path)?;
-        if k % 30 == 29 || k + 1 == count {
-            eprint!("\rrendering frames: {}/{count}", k + 1);
-        }
+    let batch = 32;
+    for start in (0..count).step_by(batch) {
+        (start..(start + batch as u64).min(count))
+            .into_par_iter()
+            .try_for_each(|k| {
+                let time_s = k as f64 / scenario.camera.rate_hz;
+                let path = dir.join(format!("frame_{k:05}.png"));
+                render_frame(&renderer, scenario, records, time_s, k, false, &path)
+            })?;
+        eprint!(
+            "\rrendering frames: {}/{count}",
+            (start + batch as u64).min(count)
+        );
     }
     eprintln!();
     Ok(())

@@ -5,6 +5,7 @@ use nalgebra::{Matrix3, Point2, UnitQuaternion, Vector2, Vector3};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 
 use deckland_vision::camera::{CameraModel, CameraMount};
 use deckland_vision::target::{Paint, TargetLayout};
@@ -354,82 +355,86 @@ fn ray_table(model: &CameraModel) -> Vec<[f32; 4]> {
     rays
 }
 
+/// The texels of a `width` × `height` image, row-major, rows computed in parallel. Each texel
+/// depends only on its own position, so the result does not depend on the thread count.
+fn bake(width: usize, height: usize, texel: impl Fn(usize, usize) -> u32 + Sync) -> Vec<u32> {
+    (0..height)
+        .into_par_iter()
+        .flat_map_iter(|row| (0..width).map(move |column| (row, column)))
+        .map(|(row, column)| texel(row, column))
+        .collect()
+}
+
 /// Texel colours of the deck: the target's paint, over a painted steel deck textured with
-/// fractal noise from 1 cm to 1 m (rich, non-repeating texture for optical flow).
+/// fractal noise from 5 mm to 0.6 m (rich, non-repeating texture for optical flow).
 fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
     let width = (layout.deck_size_m.y / texel_m).round().max(1.0) as usize;
     let height = (layout.deck_size_m.x / texel_m).round().max(1.0) as usize;
     let (half_x, half_y) = (0.5 * layout.deck_size_m.x, 0.5 * layout.deck_size_m.y);
-    let mut rgb = Vec::with_capacity(width * height);
-    for row in 0..height {
-        for column in 0..width {
-            // Texel centre, deck frame: columns run east, rows run south.
-            let y = -half_y + (column as f64 + 0.5) * texel_m;
-            let x = half_x - (row as f64 + 0.5) * texel_m;
-            // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that
-            // optical flow has texture at every height; broad stains on top.
-            let grain = fractal_noise(x, y, 0.64, 8, 0.8, seed, None);
-            let stain = fractal_noise(x, y, 3.0, 3, 0.5, seed.wrapping_add(101), None);
-            // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
-            let mut colour = [0.0f64; 3];
-            for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-                let p = Vector2::new(x + dx * texel_m, y + dy * texel_m);
-                let c = match layout.paint_at(&p) {
-                    Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
-                    Paint::Black => [0.05, 0.05, 0.05],
-                    Paint::White => [0.93, 0.93, 0.91],
-                    Paint::Deck | Paint::OffDeck => {
-                        let shade = 0.25 + 1.1 * grain;
-                        [
-                            0.40 * shade + 0.05 * stain,
-                            0.43 * shade + 0.03 * stain,
-                            0.41 * shade,
-                        ]
-                    }
-                };
-                for k in 0..3 {
-                    colour[k] += 0.25 * c[k];
+    let texels = bake(width, height, |row, column| {
+        // Texel centre, deck frame: columns run east, rows run south.
+        let y = -half_y + (column as f64 + 0.5) * texel_m;
+        let x = half_x - (row as f64 + 0.5) * texel_m;
+        // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that
+        // optical flow has texture at every height; broad stains on top.
+        let grain = fractal_noise(x, y, 0.64, 8, 0.8, seed, None);
+        let stain = fractal_noise(x, y, 3.0, 3, 0.5, seed.wrapping_add(101), None);
+        // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
+        let mut colour = [0.0f64; 3];
+        for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+            let p = Vector2::new(x + dx * texel_m, y + dy * texel_m);
+            let c = match layout.paint_at(&p) {
+                Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
+                Paint::Black => [0.05, 0.05, 0.05],
+                Paint::White => [0.93, 0.93, 0.91],
+                Paint::Deck | Paint::OffDeck => {
+                    let shade = 0.25 + 1.1 * grain;
+                    [
+                        0.40 * shade + 0.05 * stain,
+                        0.43 * shade + 0.03 * stain,
+                        0.41 * shade,
+                    ]
                 }
+            };
+            for (sum, value) in colour.iter_mut().zip(c) {
+                *sum += 0.25 * value;
             }
-            rgb.push(pack_rgb(colour.map(|v| v as f32)));
         }
-    }
-    MipTexture::new(width, height, rgb, Addressing::Clamp)
+        pack_rgb(colour.map(|v| v as f32))
+    });
+    MipTexture::new(width, height, texels, Addressing::Clamp)
 }
 
 /// A 1024 × 1024 seamless tile of sea.
 fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
     let size = 1024;
     let period = size as f64 * texel_m;
-    let mut rgb = Vec::with_capacity(size * size);
-    for row in 0..size {
-        for column in 0..size {
-            let (x, y) = (row as f64 * texel_m, column as f64 * texel_m);
-            let swell = fractal_noise(
-                x,
-                y,
-                period / 8.0,
-                6,
-                0.5,
-                seed.wrapping_add(7),
-                Some(period),
-            );
-            let ripple = fractal_noise(
-                x,
-                y,
-                period / 64.0,
-                3,
-                0.7,
-                seed.wrapping_add(8),
-                Some(period),
-            );
-            let v = 0.45 * swell + 0.55 * ripple;
-            rgb.push(pack_rgb([
-                (0.03 + 0.10 * v) as f32,
-                (0.14 + 0.22 * v) as f32,
-                (0.24 + 0.28 * v) as f32,
-            ]));
-        }
-    }
-    MipTexture::new(size, size, rgb, Addressing::Wrap)
+    let texels = bake(size, size, |row, column| {
+        let (x, y) = (row as f64 * texel_m, column as f64 * texel_m);
+        let swell = fractal_noise(
+            x,
+            y,
+            period / 8.0,
+            6,
+            0.5,
+            seed.wrapping_add(7),
+            Some(period),
+        );
+        let ripple = fractal_noise(
+            x,
+            y,
+            period / 64.0,
+            3,
+            0.7,
+            seed.wrapping_add(8),
+            Some(period),
+        );
+        let v = 0.45 * swell + 0.55 * ripple;
+        pack_rgb([
+            (0.03 + 0.10 * v) as f32,
+            (0.14 + 0.22 * v) as f32,
+            (0.24 + 0.28 * v) as f32,
+        ])
+    });
+    MipTexture::new(size, size, texels, Addressing::Wrap)
 }
