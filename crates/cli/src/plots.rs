@@ -265,10 +265,13 @@ fn draw_trajectory_3d<DB: DrawingBackend>(
     let path: Vec<(f64, f64, f64)> = records
         .iter()
         .map(|r| {
+            // Into the deck frame: x toward the bow, y to starboard.
+            let (north, east) = (r.north_m - r.deck_north_m, r.east_m - r.deck_east_m);
+            let (sin, cos) = r.deck_yaw_rad.sin_cos();
             (
-                r.east_m - r.deck_east_m,
+                -sin * north + cos * east,
                 r.height_m,
-                r.north_m - r.deck_north_m,
+                cos * north + sin * east,
             )
         })
         .collect();
@@ -285,7 +288,7 @@ fn draw_trajectory_3d<DB: DrawingBackend>(
     let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
-                "{}: trajectory relative to the deck (x east, y height d, z north; m)",
+                "{}: trajectory relative to the deck (x starboard, y height d, z bow; m)",
                 scenario.name
             ),
             (FONT, 22),

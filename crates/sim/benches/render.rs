@@ -39,6 +39,7 @@ fn view() -> CameraView {
         world_from_body: UnitQuaternion::from_euler_angles(0.1, 0.12, 0.3),
         body_position_in_world_m: Vector3::new(-0.4, 0.3, -3.0),
         deck_position_in_world_m: Vector3::zeros(),
+        world_from_deck: UnitQuaternion::identity(),
         time_s: 1.0,
     }
 }

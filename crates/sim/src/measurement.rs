@@ -59,7 +59,8 @@ pub struct IdealMeasurement {
 }
 
 impl IdealMeasurement {
-    /// A source seeing `landmarks_in_deck_m` (offsets from the deck reference point, NED axes).
+    /// A source seeing `landmarks_in_deck_m` (offsets from the deck reference point, in the deck
+    /// frame).
     pub fn new(
         landmarks_in_deck_m: Vec<Vector3<f64>>,
         centroid_noise_bound: f64,
@@ -103,7 +104,7 @@ impl MeasurementSource for IdealMeasurement {
             body_from_world * (truth.deck.position_in_world_m - truth.body.position_in_world_m);
         let mut q_sum = Vector3::zeros();
         for offset in &self.landmarks_in_deck_m {
-            let p_in_body = deck_in_body + body_from_world * offset;
+            let p_in_body = deck_in_body + body_from_world * (truth.deck.world_from_deck * offset);
             q_sum += p_in_body / eta.dot(&p_in_body);
         }
         let height = truth.height_m();
@@ -154,6 +155,7 @@ mod tests {
             position_in_world_m: Vector3::new(0.5, 0.5, 0.2),
             velocity_in_world_mps: Vector3::new(-0.1, -0.1, 0.05),
             acceleration_in_world_mps2: Vector3::zeros(),
+            world_from_deck: deckland_vessel::level_deck(0.4),
         };
         TruthSnapshot {
             time_ns: 7,

@@ -112,16 +112,20 @@ impl RunResult {
 
 /// The deck motion a scenario describes (an irregular sea draws its waves from the seed).
 pub fn build_deck(scenario: &Scenario) -> Result<Box<dyn DeckMotion>, SimError> {
+    let heading = scenario.deck_heading_rad;
     Ok(match &scenario.deck {
         DeckSpec::VelocityProfile {
             position_in_world_m,
             velocity_in_world_mps,
             sinusoids,
-        } => Box::new(VelocityProfile::new(
-            *position_in_world_m,
-            *velocity_in_world_mps,
-            sinusoids.clone(),
-        )?),
+        } => Box::new(
+            VelocityProfile::new(
+                *position_in_world_m,
+                *velocity_in_world_mps,
+                sinusoids.clone(),
+            )?
+            .with_heading(heading),
+        ),
         DeckSpec::IrregularSea {
             position_in_world_m,
             velocity_in_world_mps,
@@ -129,13 +133,16 @@ pub fn build_deck(scenario: &Scenario) -> Result<Box<dyn DeckMotion>, SimError> 
             components,
         } => {
             let mut rng = stream_rng(scenario.seed, RngStream::Sea);
-            Box::new(IrregularSea::from_jonswap(
-                spectrum,
-                *components,
-                *position_in_world_m,
-                *velocity_in_world_mps,
-                &mut rng,
-            )?)
+            Box::new(
+                IrregularSea::from_jonswap(
+                    spectrum,
+                    *components,
+                    *position_in_world_m,
+                    *velocity_in_world_mps,
+                    &mut rng,
+                )?
+                .with_heading(heading),
+            )
         }
     })
 }
@@ -359,6 +366,7 @@ fn make_record(
         deck_north_m: truth.deck.position_in_world_m.x,
         deck_east_m: truth.deck.position_in_world_m.y,
         deck_down_m: truth.deck.position_in_world_m.z,
+        deck_yaw_rad: zyx_euler(&truth.deck.world_from_deck).yaw_rad,
         deck_velocity_north_mps: truth.deck.velocity_in_world_mps.x,
         deck_velocity_east_mps: truth.deck.velocity_in_world_mps.y,
         deck_velocity_down_mps: truth.deck.velocity_in_world_mps.z,

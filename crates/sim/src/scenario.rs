@@ -196,6 +196,7 @@ struct RawSinusoid {
 #[serde(deny_unknown_fields, default)]
 struct RawDeck {
     motion: RawDeckMotion,
+    heading_deg: f64,
     position_m: [f64; 3],
     velocity_mps: [f64; 3],
     sinusoid: Vec<RawSinusoid>,
@@ -209,6 +210,7 @@ impl Default for RawDeck {
     fn default() -> Self {
         Self {
             motion: RawDeckMotion::VelocityProfile,
+            heading_deg: 0.0,
             position_m: [0.0; 3],
             velocity_mps: [0.0; 3],
             sinusoid: Vec::new(),
@@ -488,6 +490,9 @@ pub struct Scenario {
     pub initial: InitialCondition,
     /// Deck motion.
     pub deck: DeckSpec,
+    /// The ship's heading (rad, from north toward east): the deck frame's x axis (toward the
+    /// bow) points this way, and the target and deck are laid out in that frame.
+    pub deck_heading_rad: f64,
     /// The landing target: the red square whose corners are the landmarks, its markers and the
     /// deck's extent.
     pub target: TargetLayout,
@@ -761,6 +766,15 @@ fn validate(
     };
 
     let deck = validate_deck(&raw.deck, origin)?;
+    let deck_heading_rad = check(
+        origin,
+        "deck.heading_deg",
+        raw.deck.heading_deg,
+        -360.0,
+        360.0,
+        "[-360, 360] degrees",
+    )?
+    .to_radians();
 
     let target_square_side_m = check(
         origin,
@@ -962,6 +976,7 @@ fn validate(
         duration_s,
         initial,
         deck,
+        deck_heading_rad,
         target,
         gains,
         d_cut_m,

@@ -44,6 +44,8 @@ pub struct TelemetryRecord {
     pub deck_east_m: f64,
     /// Target centre, down (m).
     pub deck_down_m: f64,
+    /// Ship heading, the deck frame's yaw (rad).
+    pub deck_yaw_rad: f64,
     /// Deck velocity, north (m/s).
     pub deck_velocity_north_mps: f64,
     /// Deck velocity, east (m/s).

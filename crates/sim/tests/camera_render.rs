@@ -50,6 +50,8 @@ fn view(height_m: f64, tilt_deg: f64) -> CameraView {
         world_from_body,
         body_position_in_world_m: position + Vector3::new(0.013 * height_m, -0.021 * height_m, 0.0),
         deck_position_in_world_m: Vector3::zeros(),
+        // A ship heading of 25°: the deck frame is turned, and the truth must turn with it.
+        world_from_deck: deckland_vessel::level_deck(25f64.to_radians()),
         time_s: 0.0,
     }
 }
@@ -263,6 +265,7 @@ fn frames_are_reproducible_and_show_deck_target_sea_and_sky() {
         world_from_body: UnitQuaternion::from_euler_angles(0.0, 90f64.to_radians(), 0.0),
         body_position_in_world_m: Vector3::new(-30.0, 0.0, -3.0),
         deck_position_in_world_m: Vector3::zeros(),
+        world_from_deck: UnitQuaternion::identity(),
         time_s: 0.0,
     };
     renderer.render_rgb(&[horizon], 0, &mut a);

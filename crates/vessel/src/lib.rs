@@ -18,7 +18,7 @@ mod error;
 mod profile;
 mod sea;
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 pub use error::VesselError;
 pub use profile::{Axis, Sinusoid, VelocityProfile};
@@ -33,6 +33,14 @@ pub struct DeckState {
     pub velocity_in_world_mps: Vector3<f64>,
     /// Acceleration in the world frame (NED, m/s²), the paper's `α_T`.
     pub acceleration_in_world_mps2: Vector3<f64>,
+    /// Attitude of the deck frame (x along the ship's bow, y to starboard, z down). The deck is
+    /// level, so this is a rotation about the vertical: the ship's heading.
+    pub world_from_deck: UnitQuaternion<f64>,
+}
+
+/// The deck attitude for a heading (rad, from north toward east).
+pub fn level_deck(heading_rad: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_rad)
 }
 
 /// A deck whose state is known in closed form at any time.

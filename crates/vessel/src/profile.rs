@@ -52,6 +52,7 @@ impl Sinusoid {
 /// Constant velocity plus sinusoids.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VelocityProfile {
+    heading_rad: f64,
     initial_position_in_world_m: Vector3<f64>,
     constant_velocity_in_world_mps: Vector3<f64>,
     sinusoids: Vec<Sinusoid>,
@@ -61,6 +62,12 @@ pub struct VelocityProfile {
 }
 
 impl VelocityProfile {
+    /// The same deck with the ship heading `heading_rad` (rad, from north toward east).
+    pub fn with_heading(mut self, heading_rad: f64) -> Self {
+        self.heading_rad = heading_rad;
+        self
+    }
+
     /// A deck at `initial_position_in_world_m` at t = 0 moving as described.
     pub fn new(
         initial_position_in_world_m: Vector3<f64>,
@@ -110,6 +117,7 @@ impl VelocityProfile {
             })
             .collect();
         Ok(Self {
+            heading_rad: 0.0,
             initial_position_in_world_m,
             constant_velocity_in_world_mps,
             sinusoids,
@@ -141,6 +149,7 @@ impl DeckMotion for VelocityProfile {
             position_in_world_m: position,
             velocity_in_world_mps: velocity,
             acceleration_in_world_mps2: acceleration,
+            world_from_deck: crate::level_deck(self.heading_rad),
         }
     }
 
@@ -233,6 +242,21 @@ mod tests {
             })
             .fold(0.0, f64::max);
         assert_relative_eq!(sampled, analytic, epsilon = 1e-6);
+    }
+
+    #[test]
+    fn heading_turns_the_deck_frame_about_the_vertical() {
+        let deck = paper_oscillating().with_heading(30f64.to_radians());
+        let bow = deck.state_at(2.0).world_from_deck * Vector3::x();
+        assert_relative_eq!(
+            bow,
+            Vector3::new(30f64.to_radians().cos(), 30f64.to_radians().sin(), 0.0),
+            epsilon = 1e-15
+        );
+        assert_relative_eq!(
+            paper_oscillating().state_at(2.0).world_from_deck.angle(),
+            0.0
+        );
     }
 
     #[test]

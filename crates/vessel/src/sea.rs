@@ -97,12 +97,19 @@ pub struct WaveComponent {
 /// A deck moving at constant velocity and heaving with a sum of wave components.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IrregularSea {
+    heading_rad: f64,
     mean_position_in_world_m: Vector3<f64>,
     velocity_in_world_mps: Vector3<f64>,
     components: Vec<WaveComponent>,
 }
 
 impl IrregularSea {
+    /// The same deck with the ship heading `heading_rad` (rad, from north toward east).
+    pub fn with_heading(mut self, heading_rad: f64) -> Self {
+        self.heading_rad = heading_rad;
+        self
+    }
+
     /// A deck whose mean position at t = 0 is `mean_position_in_world_m`, moving at the constant
     /// horizontal `velocity_in_world_mps`, heaving with `components`.
     pub fn new(
@@ -111,6 +118,7 @@ impl IrregularSea {
         components: Vec<WaveComponent>,
     ) -> Self {
         Self {
+            heading_rad: 0.0,
             mean_position_in_world_m,
             velocity_in_world_mps,
             components,
@@ -200,6 +208,7 @@ impl DeckMotion for IrregularSea {
             position_in_world_m: position,
             velocity_in_world_mps: velocity,
             acceleration_in_world_mps2: Vector3::new(0.0, 0.0, -acceleration),
+            world_from_deck: crate::level_deck(self.heading_rad),
         }
     }
 

@@ -37,6 +37,7 @@ fn record_view(r: &TelemetryRecord) -> CameraView {
         .world_from_body(),
         body_position_in_world_m: Vector3::new(r.north_m, r.east_m, r.down_m),
         deck_position_in_world_m: Vector3::new(r.deck_north_m, r.deck_east_m, r.deck_down_m),
+        world_from_deck: deckland_vessel::level_deck(r.deck_yaw_rad),
         time_s: r.time_s,
     }
 }
@@ -71,6 +72,10 @@ pub fn view_at(records: &[TelemetryRecord], time_s: f64) -> Option<CameraView> {
         deck_position_in_world_m: a
             .deck_position_in_world_m
             .lerp(&b.deck_position_in_world_m, s),
+        world_from_deck: a
+            .world_from_deck
+            .try_slerp(&b.world_from_deck, s, 1e-12)
+            .unwrap_or(b.world_from_deck),
         time_s,
     })
 }

@@ -57,6 +57,8 @@ pub struct CameraView {
     pub body_position_in_world_m: Vector3<f64>,
     /// Target centre (NED, m); the deck plane is level through it.
     pub deck_position_in_world_m: Vector3<f64>,
+    /// Deck frame attitude (the ship's heading; x toward the bow).
+    pub world_from_deck: UnitQuaternion<f64>,
     /// Time (s), for the sea's drift.
     pub time_s: f64,
 }
@@ -146,16 +148,23 @@ impl Renderer {
 
     /// The packed colour of every pixel for one view, handed to `put` with the pixel index.
     fn shade(&self, view: &CameraView, mut put: impl FnMut(usize, u32)) {
-        let world_from_camera =
-            (view.world_from_body * self.mount.camera_from_body.inverse()).to_rotation_matrix();
-        let rotation: Matrix3<f32> = world_from_camera.matrix().cast::<f32>();
+        // The geometry is worked in the deck frame (origin at the target centre, x toward the
+        // bow), in f32: metres within a few km of the target.
+        let deck_from_world = view.world_from_deck.inverse();
+        let deck_from_camera =
+            (deck_from_world * view.world_from_body * self.mount.camera_from_body.inverse())
+                .to_rotation_matrix();
+        let rotation: Matrix3<f32> = deck_from_camera.matrix().cast::<f32>();
         let camera_in_world = view.body_position_in_world_m
             + view
                 .world_from_body
                 .transform_vector(&self.mount.camera_position_in_body_m);
-        // Everything relative to the target centre, in f32 (metres within a few km of it).
-        let camera = (camera_in_world - view.deck_position_in_world_m).cast::<f32>();
+        let camera = deck_from_world
+            .transform_vector(&(camera_in_world - view.deck_position_in_world_m))
+            .cast::<f32>();
         let height = -camera.z;
+        // Deck axes in world axes, for the sea (which is textured in world coordinates).
+        let bow = (view.world_from_deck * Vector3::x()).xy().cast::<f32>();
         // Sea texture coordinates of the target centre, reduced to one tile, plus enough whole
         // tiles that every coordinate within the far limit stays positive.
         let tile_m = self.sea_texel_m as f64 * self.sea.width() as f64;
@@ -202,15 +211,17 @@ impl Renderer {
                 } else {
                     inverse_sea_texel
                 };
+                // The hit point in world axes (relative to the target centre), for the sea.
+                let (north, east) = (bow.x * x - bow.y * y, bow.y * x + bow.x * y);
                 us[k] = if on_deck {
                     (y + half.y) * inverse_deck_texel
                 } else {
-                    sea_origin.y + y * inverse_sea_texel
+                    sea_origin.y + east * inverse_sea_texel
                 };
                 vs[k] = if on_deck {
                     (half.x - x) * inverse_deck_texel
                 } else {
-                    sea_origin.x + x * inverse_sea_texel
+                    sea_origin.x + north * inverse_sea_texel
                 };
                 lods[k] = if kind[k] == Surface::Sky {
                     (-dz).clamp(0.0, 1.0)

@@ -41,7 +41,7 @@ fn deck_point_in_camera(
     view: &CameraView,
     point_in_deck_m: &Vector3<f64>,
 ) -> Vector3<f64> {
-    let point_in_world = view.deck_position_in_world_m + point_in_deck_m;
+    let point_in_world = view.deck_position_in_world_m + view.world_from_deck * point_in_deck_m;
     let point_in_body = view
         .world_from_body
         .inverse_transform_vector(&(point_in_world - view.body_position_in_world_m));
@@ -149,6 +149,7 @@ mod tests {
                 + rates.body_velocity_in_world_mps * dt,
             deck_position_in_world_m: view.deck_position_in_world_m
                 + rates.deck_velocity_in_world_mps * dt,
+            world_from_deck: view.world_from_deck,
             time_s: view.time_s + dt,
         }
     }
@@ -164,6 +165,7 @@ mod tests {
             world_from_body: UnitQuaternion::from_euler_angles(0.15, -0.1, 0.7),
             body_position_in_world_m: Vector3::new(1.0, -0.5, -4.0),
             deck_position_in_world_m: Vector3::new(0.2, 0.1, 0.3),
+            world_from_deck: deckland_vessel::level_deck(0.35),
             time_s: 0.0,
         };
         let rates = ViewRates {
@@ -192,7 +194,9 @@ mod tests {
                 .world_from_body
                 .transform_vector(&mount.direction_in_body(&ray));
             let t = (view.deck_position_in_world_m.z - camera.z) / dir.z;
-            let point_in_deck = camera + dir * t - view.deck_position_in_world_m;
+            let point_in_deck = view
+                .world_from_deck
+                .inverse_transform_vector(&(camera + dir * t - view.deck_position_in_world_m));
             let at = |dt: f64| {
                 project_deck_point(&model, &mount, &advanced(&view, &rates, dt), &point_in_deck)
                     .unwrap()
@@ -219,6 +223,7 @@ mod tests {
             world_from_body: UnitQuaternion::identity(),
             body_position_in_world_m: Vector3::new(0.0, 0.0, -5.0),
             deck_position_in_world_m: Vector3::zeros(),
+            world_from_deck: UnitQuaternion::identity(),
             time_s: 0.0,
         };
         let truth = frame_truth(
