@@ -2,10 +2,11 @@
 //! for it): a red square whose four corners are the paper's landmarks, AprilTag 36h11 fiducial
 //! markers at known places on it, and the extent of the deck around it.
 //!
-//! Deck frame: origin at the target centre, axes parallel to the world's (x north, y east,
-//! z down), on the deck plane. A marker is drawn with its own x axis (to the right in the tag
-//! image) along deck east and its y axis (down in the tag image) along deck south, so it reads
-//! upright to the default camera of a vehicle facing north.
+//! Deck frame: origin at the target centre, on the deck plane, x toward the ship's bow, y to
+//! starboard, z down (the world's north, east and down when the heading is 0). A marker is drawn
+//! with its own x axis (to the right in the tag image) along deck +y and its y axis (down in the
+//! tag image) along deck −x, so it reads upright to the default camera of a vehicle facing the
+//! bow.
 
 mod tag36h11_codes;
 
@@ -77,7 +78,7 @@ pub enum Paint {
 pub struct FiducialMarker {
     /// Tag id in the 36h11 family.
     pub id: usize,
-    /// Centre in the deck frame (m, x north, y east).
+    /// Centre in the deck frame (m, x toward the bow, y to starboard).
     pub center_in_deck_m: Vector2<f64>,
     /// Side of the black-bordered square (m), AprilTag's "tag size".
     pub side_m: f64,
@@ -89,7 +90,7 @@ impl FiducialMarker {
     pub fn corners_in_deck_m(&self) -> [Vector3<f64>; 4] {
         let h = 0.5 * self.side_m;
         let c = self.center_in_deck_m;
-        // Tag x is deck east (+y), tag y (down in the image) is deck south (−x).
+        // Tag x is deck +y (starboard), tag y (down in the image) is deck −x (astern).
         let at = |tag_x: f64, tag_y: f64| Vector3::new(c.x - tag_y, c.y + tag_x, 0.0);
         [at(-h, -h), at(h, -h), at(h, h), at(-h, h)]
     }
@@ -125,7 +126,7 @@ pub struct TargetLayout {
     pub square_side_m: f64,
     /// Markers, drawn over the red square.
     pub markers: Vec<FiducialMarker>,
-    /// Deck length along x (north) and width along y (east), centred on the target (m).
+    /// Deck length along x (bow–stern) and width along y (beam), centred on the target (m).
     pub deck_size_m: Vector2<f64>,
     patterns: Vec<[[bool; 10]; 10]>,
 }
@@ -248,8 +249,8 @@ impl TargetLayout {
             .unwrap_or_else(|_| unreachable!("the default layout is valid"))
     }
 
-    /// The four landmarks, the red square's corners, in the deck frame (z = 0): north-east,
-    /// south-east, south-west, north-west. Their centroid is the target centre.
+    /// The four landmarks, the red square's corners, in the deck frame (z = 0): forward-starboard,
+    /// aft-starboard, aft-port, forward-port. Their centroid is the target centre.
     pub fn landmarks_in_deck_m(&self) -> [Vector3<f64>; 4] {
         let h = 0.5 * self.square_side_m;
         [
@@ -347,7 +348,7 @@ mod tests {
             side_m: 0.2,
         };
         let [top_left, top_right, bottom_right, bottom_left] = marker.corners_in_deck_m();
-        // Top of the tag image is north, its right is east.
+        // Top of the tag image is toward the bow, its right to starboard.
         assert!(top_left.x > bottom_left.x && top_right.y > top_left.y);
         assert!((bottom_right - top_left).norm() - 0.2 * 2f64.sqrt() < 1e-12);
     }
