@@ -9,7 +9,8 @@
 //! pixel's footprint on the plane, so distant texture is filtered, not aliased.
 //!
 //! Frames: world NED, body FRD, camera OpenCV; the deck frame is the target's (origin at its
-//! centre, axes parallel to the world's). Views carry the vehicle's pose and the deck's position.
+//! centre, x toward the bow, turned by the ship's heading). Views carry the vehicle's pose and the
+//! deck's position and heading.
 
 mod frames;
 mod noise;

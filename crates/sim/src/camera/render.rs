@@ -383,7 +383,7 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
     let height = (layout.deck_size_m.x / texel_m).round().max(1.0) as usize;
     let (half_x, half_y) = (0.5 * layout.deck_size_m.x, 0.5 * layout.deck_size_m.y);
     let texels = bake(width, height, |row, column| {
-        // Texel centre, deck frame: columns run east, rows run south.
+        // Texel centre, deck frame: columns run to starboard, rows run aft.
         let y = -half_y + (column as f64 + 0.5) * texel_m;
         let x = half_x - (row as f64 + 0.5) * texel_m;
         // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that
