@@ -19,7 +19,8 @@ pub struct RenderArgs {
     /// `default` scenario.
     scenario: Option<String>,
 
-    /// Time of the frame (s). 0 is the initial pose; a later time flies the landing up to it.
+    /// Time of the frame (s) within the scenario's landing, which is simulated first (it takes
+    /// milliseconds); 0 is the initial pose.
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
     time_s: f64,
 
@@ -97,12 +98,14 @@ pub fn run_render(args: &RenderArgs) -> anyhow::Result<bool> {
         )));
     }
     let renderer = scenario_renderer(&scenario);
+    // The sensor noise is seeded by the frame number, as in `land --frames`.
+    let frame_index = (args.time_s * scenario.camera.rate_hz).round() as u64;
     render_frame(
         &renderer,
         &scenario,
         &result.records,
         args.time_s,
-        0,
+        frame_index,
         args.gray,
         &args.output,
     )?;

@@ -126,22 +126,28 @@ fn default_intrinsics() -> PinholeIntrinsics {
     PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians())
 }
 const DEFAULT_DISTORTION: [f64; 5] = [-0.05, 0.0, 0.0, 0.0, 0.0];
+/// Largest image side: a 8192 × 8192 frame already needs a 1 GB ray table.
+const MAX_IMAGE_SIDE_PX: i64 = 8192;
+
+fn vision_error(origin: &str, error: VisionError) -> ScenarioError {
+    match error {
+        VisionError::OutOfRange {
+            name,
+            value,
+            allowed,
+        } => invalid(origin, name, value, allowed),
+        other => invalid(
+            origin,
+            "camera.calibration_file",
+            "(file)",
+            other.to_string(),
+        ),
+    }
+}
 
 impl<T> IntoScenarioError<T> for Result<T, VisionError> {
     fn in_scenario(self, origin: &str) -> Result<T, ScenarioError> {
-        self.map_err(|e| match e {
-            VisionError::OutOfRange {
-                name,
-                value,
-                allowed,
-            } => invalid(origin, name, value, allowed),
-            other => invalid(
-                origin,
-                "camera.calibration_file",
-                "(file)",
-                other.to_string(),
-            ),
-        })
+        self.map_err(|e| vision_error(origin, e))
     }
 }
 
@@ -198,8 +204,8 @@ pub(crate) fn validate_camera(
                 |key: &str, value: Option<i64>, default: u32| -> Result<u32, ScenarioError> {
                     match value {
                         None => Ok(default),
-                        Some(v) if (2..=16384).contains(&v) => Ok(v as u32),
-                        Some(v) => Err(invalid(origin, key, v, "[2, 16384] px")),
+                        Some(v) if (2..=MAX_IMAGE_SIDE_PX).contains(&v) => Ok(v as u32),
+                        Some(v) => Err(invalid(origin, key, v, "[2, 8192] px")),
                     }
                 };
             let defaults = default_intrinsics();
@@ -242,8 +248,35 @@ pub(crate) fn validate_camera(
                 )?;
                 PinholeIntrinsics::from_horizontal_fov(width_px, height_px, fov.to_radians())
             };
-            let [k1, k2, p1, p2, k3] = raw.distortion.unwrap_or(DEFAULT_DISTORTION);
-            CameraModel::new(intrinsics, BrownConrady { k1, k2, p1, p2, k3 }).in_scenario(origin)?
+            // The built-in camera has mild barrel distortion; a camera described by its own
+            // intrinsics has none unless it says so, as a calibration file without coefficients.
+            let default_distortion = if explicit.iter().all(Option::is_some) {
+                [0.0; 5]
+            } else {
+                DEFAULT_DISTORTION
+            };
+            let [k1, k2, p1, p2, k3] = raw.distortion.unwrap_or(default_distortion);
+            let fov_given = explicit.iter().all(Option::is_none);
+            CameraModel::new(intrinsics, BrownConrady { k1, k2, p1, p2, k3 }).map_err(
+                |e| match e {
+                    // Name the key the user wrote: the distortion list, or the field of view that
+                    // set the focal lengths.
+                    VisionError::OutOfRange {
+                        name,
+                        value,
+                        allowed,
+                    } if name.starts_with("camera.k") || name.starts_with("camera.p") => {
+                        invalid(origin, "camera.distortion", value, allowed)
+                    }
+                    VisionError::OutOfRange { value, allowed, .. } if fov_given => invalid(
+                        origin,
+                        "camera.horizontal_fov_deg",
+                        value,
+                        format!("{allowed} (for the focal length it gives with camera.width_px)"),
+                    ),
+                    other => vision_error(origin, other),
+                },
+            )?
         }
     };
     let rate_hz = check(

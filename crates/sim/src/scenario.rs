@@ -968,6 +968,19 @@ fn validate(
 
     let camera = validate_camera(&raw.camera, origin, base_dir)?;
     let render = validate_render(&raw.render, origin)?;
+    // The deck texture is baked at render.deck_texel_m: bound its size (16384² texels, 1 GB).
+    let texels_along = target.deck_size_m.max() / render.deck_texel_m;
+    if texels_along > 16384.0 {
+        return Err(invalid(
+            origin,
+            "render.deck_texel_m",
+            render.deck_texel_m,
+            format!(
+                "large enough that the deck ({} m) is at most 16384 texels across",
+                target.deck_size_m.max()
+            ),
+        ));
+    }
 
     Ok(Scenario {
         name: raw.name,

@@ -330,3 +330,60 @@ fn motion_blur_averages_the_views_and_noise_is_bounded_and_seeded() {
         "noise mean {mean}, std {std}"
     );
 }
+
+#[test]
+fn two_renderers_bake_the_same_textures() {
+    let v = view(2.5, 10.0);
+    let (mut a, mut b) = (RgbImage::new(0, 0), RgbImage::new(0, 0));
+    renderer().render_rgb(&[v], 0, &mut a);
+    renderer().render_rgb(&[v], 0, &mut b);
+    assert!(
+        a == b,
+        "texture baking must not depend on thread scheduling"
+    );
+}
+
+#[test]
+fn marker_cells_appear_where_the_ground_truth_puts_them() {
+    // Straight down from 1.2 m: the centre tag (id 4, 0.24 m, 3 cm cells) spans ~80 px. Every
+    // cell centre projected by the ground truth must be bright where the pattern is white and
+    // dark where it is black: the tag's placement, orientation and bit layout end to end.
+    use deckland_vision::target::tag36h11;
+    let model = camera();
+    let layout = TargetLayout::paper_default();
+    let v = CameraView {
+        world_from_body: UnitQuaternion::from_euler_angles(0.0, 0.0, 0.4),
+        body_position_in_world_m: Vector3::new(0.0, 0.0, -1.2),
+        deck_position_in_world_m: Vector3::zeros(),
+        world_from_deck: deckland_vessel::level_deck(0.4),
+        time_s: 0.0,
+    };
+    let mut frame = RgbImage::new(0, 0);
+    renderer().render_rgb(&[v], 0, &mut frame);
+    let marker = layout.markers.iter().find(|m| m.id == 4).unwrap();
+    let pattern = tag36h11::pattern(4).unwrap();
+    let cell = marker.side_m / 8.0;
+    let mut checked = 0;
+    for (row, cells) in pattern.iter().enumerate() {
+        for (column, &white) in cells.iter().enumerate() {
+            // Cell centre in tag coordinates (x right, y down), then in the deck frame.
+            let tag_x = (column as f64 - 4.5) * cell;
+            let tag_y = (row as f64 - 4.5) * cell;
+            let point = Vector3::new(
+                marker.center_in_deck_m.x - tag_y,
+                marker.center_in_deck_m.y + tag_x,
+                0.0,
+            );
+            let p = project_deck_point(&model, &CameraMount::default(), &v, &point).unwrap();
+            let px = frame.get_pixel(p.x.round() as u32, p.y.round() as u32).0;
+            let brightness = (u32::from(px[0]) + u32::from(px[1]) + u32::from(px[2])) / 3;
+            assert_eq!(
+                brightness > 128,
+                white,
+                "cell ({column}, {row}): brightness {brightness}"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 100);
+}

@@ -307,3 +307,44 @@ fn mount_rotation_pitch_tilts_the_optical_axis_toward_the_nose() {
         "{axis:?}"
     );
 }
+
+#[test]
+fn camera_and_render_limits_name_the_key_the_user_wrote() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["render.deck_texel_m=0.0001"], "`render.deck_texel_m`"),
+        (
+            &["camera.distortion=[2000.0, 0.0, 0.0, 0.0, 0.0]"],
+            "`camera.distortion`",
+        ),
+        (&["camera.width_px=9000"], "`camera.width_px`"),
+        (
+            &["camera.width_px=2", "camera.horizontal_fov_deg=170"],
+            "`camera.horizontal_fov_deg`",
+        ),
+    ];
+    for (overrides, key) in cases {
+        let e = error_text("name = \"x\"\n", overrides);
+        assert!(e.contains(key), "expected {key} in: {e}");
+    }
+    // Explicit intrinsics without coefficients: no distortion, like a calibration file.
+    let s = load(
+        "name = \"x\"\n",
+        &[
+            "camera.fx_px=400",
+            "camera.fy_px=400",
+            "camera.cx_px=319.5",
+            "camera.cy_px=239.5",
+        ],
+    )
+    .unwrap();
+    assert!(s.camera.model.distortion().is_none());
+    assert_eq!(
+        load("name = \"x\"\n", &[])
+            .unwrap()
+            .camera
+            .model
+            .distortion()
+            .k1,
+        -0.05
+    );
+}

@@ -1,5 +1,7 @@
-//! Calibration files written by OpenCV (4 and 5) and ROS load to the same camera, the camera
-//! agrees with OpenCV's own projection and undistortion, and malformed files name the field.
+//! Calibration files written by OpenCV 5 (and the same file with OpenCV 4's `%YAML:1.0` header
+//! line) and by ROS load to the same camera, the camera agrees with OpenCV's own projection and
+//! undistortion, and malformed files name the field. The tag patterns agree with OpenCV's
+//! images of the same AprilTag 36h11 markers.
 //!
 //! The reference numbers come from `tests/data/generate_opencv_fixtures.py` (OpenCV 5.1 from
 //! PyPI); they are committed so the tests need neither Python nor OpenCV.
@@ -191,4 +193,29 @@ fn eight_coefficient_files_with_zero_extras_load() {
     );
     let calibration = CameraCalibration::from_camera_info_yaml(&text).unwrap();
     assert_eq!(calibration.distortion.k3, 0.003);
+}
+
+#[test]
+fn tag36h11_patterns_match_opencvs_images_turned_half_a_turn() {
+    use deckland_vision::target::tag36h11;
+    let fixture: serde_json::Value =
+        serde_json::from_str(&data("opencv_tag36h11_images.json")).unwrap();
+    let tags = fixture["tags"].as_object().unwrap();
+    assert_eq!(tags.len(), 5);
+    for (id, rows) in tags {
+        let pattern = tag36h11::pattern(id.parse().unwrap()).unwrap();
+        let rows: Vec<&str> = rows
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r.as_str().unwrap())
+            .collect();
+        for (y, row) in pattern.iter().enumerate() {
+            for (x, &white) in row.iter().enumerate() {
+                // OpenCV draws the tags turned 180° from the AprilTag reference layout.
+                let opencv = rows[9 - y].as_bytes()[9 - x] == b'1';
+                assert_eq!(white, opencv, "tag {id}, cell ({x}, {y})");
+            }
+        }
+    }
 }

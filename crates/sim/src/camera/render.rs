@@ -11,7 +11,7 @@ use deckland_vision::camera::{CameraModel, CameraMount};
 use deckland_vision::target::{Paint, TargetLayout};
 
 use super::noise::fractal_noise;
-use super::texture::{Addressing, MipTexture, fast_log2, pack_rgb, unpack_rgb};
+use super::texture::{Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb};
 
 /// Rays longer than this (m) see the horizon haze, not the sea.
 const FAR_M: f32 = 5_000.0;
@@ -74,6 +74,8 @@ enum Surface {
     Horizon,
     /// The deck, target included.
     Deck,
+    /// Within a pixel footprint of the deck's edge: deck and sea blended.
+    DeckEdge,
     /// The sea.
     Sea,
 }
@@ -165,13 +167,12 @@ impl Renderer {
         let height = -camera.z;
         // Deck axes in world axes, for the sea (which is textured in world coordinates).
         let bow = (view.world_from_deck * Vector3::x()).xy().cast::<f32>();
-        // Sea texture coordinates of the target centre, reduced to one tile, plus enough whole
-        // tiles that every coordinate within the far limit stays positive.
+        // Sea texture coordinates of the target centre, reduced to one tile (wrapping handles
+        // the negative coordinates around it, and f32 keeps its precision near the target).
         let tile_m = self.sea_texel_m as f64 * self.sea.width() as f64;
-        let margin_tiles = (FAR_M as f64 / tile_m).ceil() + 1.0;
         let sea_origin = (view.deck_position_in_world_m.xy()
             - self.settings.sea_drift_mps * view.time_s)
-            .map(|c| c.rem_euclid(tile_m) + margin_tiles * tile_m)
+            .map(|c| c.rem_euclid(tile_m))
             / self.sea_texel_m as f64;
         let sea_origin = sea_origin.cast::<f32>();
         let inverse_deck_texel = 1.0 / self.deck_texel_m;
@@ -183,7 +184,11 @@ impl Renderer {
         // compiler vectorises, then the texture lookups.
         const CHUNK: usize = 64;
         let mut kind = [Surface::Invalid; CHUNK];
-        let (mut us, mut vs, mut lods) = ([0.0f32; CHUNK], [0.0f32; CHUNK], [0.0f32; CHUNK]);
+        let mut deck_uv = [[0.0f32; 2]; CHUNK];
+        let mut sea_uv = [[0.0f32; 2]; CHUNK];
+        let (mut lods, mut coverage) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
+        // The sea's level of detail is the deck's, shifted by the ratio of their texel sizes.
+        let sea_lod_offset = fast_log2(self.deck_texel_m * inverse_sea_texel);
         for (chunk, rays) in self.rays.chunks(CHUNK).enumerate() {
             for (k, ray) in rays.iter().enumerate() {
                 let (rx, ry, rz) = (ray[0], ray[1], ray[2]);
@@ -194,48 +199,53 @@ impl Renderer {
                 let (x, y) = (camera.x + t * dx, camera.y + t * dy);
                 // Footprint along the ray's stretched direction: α t / cos(incidence).
                 let footprint = ray[3] * t / dz;
-                let on_deck = x.abs() <= half.x && y.abs() <= half.y;
-                kind[k] = if rz == 0.0 {
+                // How much of the footprint lies on the deck: the deck's edge is antialiased by
+                // blending deck and sea over one footprint around it.
+                let inside = (half.x - x.abs()).min(half.y - y.abs());
+                coverage[k] = (0.5 + inside / footprint).clamp(0.0, 1.0);
+                kind[k] = if rz == 0.0 || height <= 0.0 {
+                    // No ray, or a camera at or below the deck: nothing meaningful to see.
                     Surface::Invalid
-                } else if dz <= 1e-4 || height <= 0.0 {
+                } else if dz <= 1e-4 {
                     Surface::Sky
                 } else if t > FAR_M {
                     Surface::Horizon
-                } else if on_deck {
+                } else if coverage[k] >= 1.0 {
                     Surface::Deck
-                } else {
+                } else if coverage[k] <= 0.0 {
                     Surface::Sea
-                };
-                let inverse_texel = if on_deck {
-                    inverse_deck_texel
                 } else {
-                    inverse_sea_texel
+                    Surface::DeckEdge
                 };
                 // The hit point in world axes (relative to the target centre), for the sea.
                 let (north, east) = (bow.x * x - bow.y * y, bow.y * x + bow.x * y);
-                us[k] = if on_deck {
-                    (y + half.y) * inverse_deck_texel
-                } else {
-                    sea_origin.y + east * inverse_sea_texel
-                };
-                vs[k] = if on_deck {
-                    (half.x - x) * inverse_deck_texel
-                } else {
-                    sea_origin.x + north * inverse_sea_texel
-                };
+                deck_uv[k] = [
+                    (y + half.y) * inverse_deck_texel,
+                    (half.x - x) * inverse_deck_texel,
+                ];
+                sea_uv[k] = [
+                    sea_origin.y + east * inverse_sea_texel,
+                    sea_origin.x + north * inverse_sea_texel,
+                ];
                 lods[k] = if kind[k] == Surface::Sky {
                     (-dz).clamp(0.0, 1.0)
                 } else {
-                    fast_log2(footprint * inverse_texel)
+                    fast_log2(footprint * inverse_deck_texel)
                 };
             }
             for k in 0..rays.len() {
+                let deck = || self.deck.sample(deck_uv[k][0], deck_uv[k][1], lods[k]);
+                let sea = || {
+                    self.sea
+                        .sample(sea_uv[k][0], sea_uv[k][1], lods[k] + sea_lod_offset)
+                };
                 let colour = match kind[k] {
                     Surface::Invalid => 0,
                     Surface::Sky => self.sky[(lods[k] * 64.0) as usize],
                     Surface::Horizon => horizon,
-                    Surface::Deck => self.deck.sample(us[k], vs[k], lods[k]),
-                    Surface::Sea => self.sea.sample(us[k], vs[k], lods[k]),
+                    Surface::Deck => deck(),
+                    Surface::Sea => sea(),
+                    Surface::DeckEdge => blend_packed(sea(), deck(), (coverage[k] * 256.0) as u32),
                 };
                 put(chunk * CHUNK + k, colour);
             }

@@ -15,7 +15,7 @@
 pub enum Addressing {
     /// Repeat (sizes must be powers of two): the sea tile.
     Wrap,
-    /// Hold the edge texel: the deck (whose edge the renderer handles itself).
+    /// Hold the edge texel: the deck (whose edge the renderer blends with the sea).
     Clamp,
 }
 
@@ -45,6 +45,11 @@ fn lerp_packed(a: u32, b: u32, w: u32) -> u32 {
     red_blue | green_alpha << 8
 }
 
+/// `a + (b − a) · w/256` per channel of two packed texels, `w` in [0, 256].
+pub fn blend_packed(a: u32, b: u32, w: u32) -> u32 {
+    lerp_packed(a, b, w.min(256))
+}
+
 /// One level.
 #[derive(Debug, Clone, PartialEq)]
 struct Level {
@@ -55,7 +60,8 @@ struct Level {
 
 impl Level {
     fn downsampled(&self) -> Level {
-        let (width, height) = ((self.width / 2).max(1), (self.height / 2).max(1));
+        // Round up, so an odd last row or column is kept (averaged with the edge it repeats).
+        let (width, height) = ((self.width + 1) / 2, (self.height + 1) / 2);
         let mut texels = Vec::with_capacity((width * height) as usize);
         for y in 0..height {
             for x in 0..width {
@@ -215,15 +221,25 @@ mod tests {
     #[test]
     fn packed_lerp_matches_per_channel_arithmetic() {
         let (a, b) = (pack_rgb([0.1, 0.5, 0.9]), pack_rgb([0.8, 0.2, 0.0]));
-        for w in [0u32, 1, 77, 128, 255, 256] {
-            let mixed = unpack_rgb(lerp_packed(a, b, w));
-            for (c, value) in mixed.iter().enumerate() {
-                let (x, y) = (f64::from(unpack_rgb(a)[c]), f64::from(unpack_rgb(b)[c]));
-                let exact = x + (y - x) * f64::from(w) / 256.0;
-                assert!(
-                    (f64::from(*value) - exact).abs() <= 0.5 + 1e-9,
-                    "w {w} channel {c}"
-                );
+        // Including all-0xFF lanes: the largest intermediate a lane can hold.
+        let pairs = [
+            (a, b),
+            (0x00ff_ffff, 0x00ff_ffff),
+            (0, 0x00ff_ffff),
+            (0x00ff_ffff, 0),
+        ];
+        for (a, b) in pairs {
+            for w in [0u32, 1, 77, 128, 255, 256] {
+                let mixed = lerp_packed(a, b, w);
+                assert_eq!(mixed >> 24, 0, "no carry out of the top lane");
+                for (c, value) in unpack_rgb(mixed).iter().enumerate() {
+                    let (x, y) = (f64::from(unpack_rgb(a)[c]), f64::from(unpack_rgb(b)[c]));
+                    let exact = x + (y - x) * f64::from(w) / 256.0;
+                    assert!(
+                        (f64::from(*value) - exact).abs() <= 0.5 + 1e-9,
+                        "w {w} channel {c}"
+                    );
+                }
             }
         }
     }
@@ -268,10 +284,44 @@ mod tests {
 
     #[test]
     fn level_of_detail_blends_continuously() {
-        let t = checker(64);
-        let a = red(t.sample(10.3, 20.7, 1.99));
-        let b = red(t.sample(10.3, 20.7, 2.01));
-        assert!((a - b).abs() < 0.02, "{a} vs {b}");
+        // Random texels, so neighbouring levels differ and a jump at a level boundary would show.
+        let mut state = 12345u64;
+        let texels: Vec<u32> = (0..64 * 64)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 40) as u32 & 0x00ff_ffff
+            })
+            .collect();
+        let t = MipTexture::new(64, 64, texels, Addressing::Wrap);
+        let (level1, level2) = (
+            red(t.sample(10.3, 20.7, 1.0)),
+            red(t.sample(10.3, 20.7, 2.0)),
+        );
+        assert!(
+            (level1 - level2).abs() > 0.01,
+            "levels must differ for this test to mean anything"
+        );
+        for lod in [0.99, 1.5, 1.99] {
+            let (a, b) = (
+                red(t.sample(10.3, 20.7, lod)),
+                red(t.sample(10.3, 20.7, lod + 0.02)),
+            );
+            assert!(
+                (a - b).abs() < 0.02 * (level1 - level2).abs() + 0.005,
+                "lod {lod}: {a} vs {b}"
+            );
+        }
+    }
+
+    #[test]
+    fn odd_sizes_keep_their_last_texels() {
+        let texels = vec![0x0000_00ff; 5 * 3];
+        let t = MipTexture::new(5, 3, texels, Addressing::Clamp);
+        // 5 × 3 → 3 × 2 → 2 × 1 → 1 × 1, all pure red.
+        assert_eq!(t.level_count(), 4);
+        assert_eq!(t.sample(4.5, 2.5, 1.0), 0x0000_00ff);
     }
 
     #[test]

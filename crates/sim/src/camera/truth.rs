@@ -48,13 +48,27 @@ fn deck_point_in_camera(
     mount.point_in_camera(&point_in_body)
 }
 
-/// The pixel where a deck-frame point appears (it may lie outside the image).
+/// Whether the camera is above the deck plane (from below, or level with it, the opaque deck
+/// shows nothing; the renderer draws such frames black).
+fn camera_above_deck(mount: &CameraMount, view: &CameraView) -> bool {
+    let camera_in_world = view.body_position_in_world_m
+        + view
+            .world_from_body
+            .transform_vector(&mount.camera_position_in_body_m);
+    camera_in_world.z < view.deck_position_in_world_m.z
+}
+
+/// The pixel where a deck-frame point appears (it may lie outside the image); `None` behind the
+/// camera, beyond the lens model, or when the camera is not above the deck.
 pub fn project_deck_point(
     model: &CameraModel,
     mount: &CameraMount,
     view: &CameraView,
     point_in_deck_m: &Vector3<f64>,
 ) -> Option<Point2<f64>> {
+    if !camera_above_deck(mount, view) {
+        return None;
+    }
     model.project(&deck_point_in_camera(mount, view, point_in_deck_m))
 }
 
@@ -76,8 +90,10 @@ pub fn frame_truth(
     }
 }
 
-/// The velocity (px/s) of the image of the deck point seen at `pixel`, or `None` when the
-/// pixel does not see the deck plane.
+/// The velocity (px/s) of the image of the deck-plane point seen at `pixel`, or `None` when the
+/// pixel does not see the deck plane. Points on the plane move with the deck: beyond the deck's
+/// edge this is the image motion of a point of the water frozen to the ship, not of the drifting
+/// sea texture the renderer draws there.
 pub fn pixel_velocity(
     model: &CameraModel,
     mount: &CameraMount,

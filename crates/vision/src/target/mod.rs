@@ -350,7 +350,7 @@ mod tests {
         let [top_left, top_right, bottom_right, bottom_left] = marker.corners_in_deck_m();
         // Top of the tag image is toward the bow, its right to starboard.
         assert!(top_left.x > bottom_left.x && top_right.y > top_left.y);
-        assert!((bottom_right - top_left).norm() - 0.2 * 2f64.sqrt() < 1e-12);
+        assert!(((bottom_right - top_left).norm() - 0.2 * 2f64.sqrt()).abs() < 1e-12);
     }
 
     #[test]

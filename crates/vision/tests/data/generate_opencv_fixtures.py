@@ -4,7 +4,11 @@ Run once with OpenCV from PyPI (`pip install opencv-python-headless numpy`); the
 committed, so the tests need neither Python nor OpenCV:
 
 - opencv_calibration.yaml: a calibration written by cv2.FileStorage, as OpenCV's calibration
-  tools write it (`%YAML:1.0` header, `!!opencv-matrix` tags).
+  tools write it (OpenCV 5 writes a `%YAML 1.2` header, OpenCV 4 wrote `%YAML:1.0`; both tag
+  the matrices `!!opencv-matrix`). opencv4_calibration.yaml is the same file with OpenCV 4's
+  header line, made by replacing the first line.
+- opencv_tag36h11_images.json: OpenCV's images of a few AprilTag 36h11 markers, one character
+  per cell (1 white), with the white outer ring added.
 - opencv_projections.json: cv2.projectPoints of 3-D points in the camera frame, and
   cv2.undistortPoints of pixels, with the same intrinsics and plumb-bob distortion.
 """
@@ -47,6 +51,30 @@ with open("opencv_projections.json", "w") as f:
             "projected_px": pixels.reshape(-1, 2).tolist(),
             "pixels_px": grid.tolist(),
             "undistorted_normalised": normalised.tolist(),
+        },
+        f,
+        indent=1,
+    )
+
+with open("opencv_calibration.yaml") as f:
+    lines = f.read().split("\n")
+with open("opencv4_calibration.yaml", "w") as f:
+    f.write("\n".join(["%YAML:1.0"] + lines[1:]))
+
+dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+tags = {}
+for tag_id in (0, 1, 4, 123, 586):
+    cells = (cv2.aruco.generateImageMarker(dictionary, tag_id, 8) > 127).astype(int)
+    full = np.ones((10, 10), dtype=int)
+    full[1:9, 1:9] = cells
+    tags[str(tag_id)] = ["".join(str(v) for v in row) for row in full.tolist()]
+with open("opencv_tag36h11_images.json", "w") as f:
+    json.dump(
+        {
+            "opencv_version": cv2.__version__,
+            "note": "cv2.aruco DICT_APRILTAG_36h11 marker images, 1 px per cell, white outer ring added; "
+            "OpenCV draws them turned 180 degrees from the AprilTag reference layout",
+            "tags": tags,
         },
         f,
         indent=1,
