@@ -4,7 +4,7 @@
 //! The paper's oscillating target, `V_T = [−0.1, −0.1, 0.1 sin(2πt/3)]`, is `v_0 = [−0.1, −0.1, 0]`
 //! with one sinusoid of amplitude 0.1 m/s and period 3 s on the down axis.
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::error::{VesselError, check_range};
 use crate::{DeckMotion, DeckState};
@@ -52,7 +52,8 @@ impl Sinusoid {
 /// Constant velocity plus sinusoids.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VelocityProfile {
-    heading_rad: f64,
+    /// The deck's attitude for the heading, worked out once (read at every outer-loop tick).
+    world_from_deck: UnitQuaternion<f64>,
     initial_position_in_world_m: Vector3<f64>,
     constant_velocity_in_world_mps: Vector3<f64>,
     sinusoids: Vec<Sinusoid>,
@@ -64,7 +65,7 @@ pub struct VelocityProfile {
 impl VelocityProfile {
     /// The same deck with the ship heading `heading_rad` (rad, from north toward east).
     pub fn with_heading(mut self, heading_rad: f64) -> Self {
-        self.heading_rad = heading_rad;
+        self.world_from_deck = crate::level_deck(heading_rad);
         self
     }
 
@@ -117,7 +118,7 @@ impl VelocityProfile {
             })
             .collect();
         Ok(Self {
-            heading_rad: 0.0,
+            world_from_deck: UnitQuaternion::identity(),
             initial_position_in_world_m,
             constant_velocity_in_world_mps,
             sinusoids,
@@ -149,7 +150,7 @@ impl DeckMotion for VelocityProfile {
             position_in_world_m: position,
             velocity_in_world_mps: velocity,
             acceleration_in_world_mps2: acceleration,
-            world_from_deck: crate::level_deck(self.heading_rad),
+            world_from_deck: self.world_from_deck,
         }
     }
 

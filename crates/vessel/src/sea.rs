@@ -17,7 +17,7 @@
 //! exactly) with amplitude `a_i = √(2 S(ω_i) Δω)`. The amplitudes are then scaled so that the
 //! realised significant wave height `4 √(Σ a_i²/2)` equals the one asked for.
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use rand::{Rng, RngExt};
 
 use crate::error::{VesselError, check_range};
@@ -97,7 +97,8 @@ pub struct WaveComponent {
 /// A deck moving at constant velocity and heaving with a sum of wave components.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IrregularSea {
-    heading_rad: f64,
+    /// The deck's attitude for the heading, worked out once (read at every outer-loop tick).
+    world_from_deck: UnitQuaternion<f64>,
     mean_position_in_world_m: Vector3<f64>,
     velocity_in_world_mps: Vector3<f64>,
     components: Vec<WaveComponent>,
@@ -106,7 +107,7 @@ pub struct IrregularSea {
 impl IrregularSea {
     /// The same deck with the ship heading `heading_rad` (rad, from north toward east).
     pub fn with_heading(mut self, heading_rad: f64) -> Self {
-        self.heading_rad = heading_rad;
+        self.world_from_deck = crate::level_deck(heading_rad);
         self
     }
 
@@ -118,7 +119,7 @@ impl IrregularSea {
         components: Vec<WaveComponent>,
     ) -> Self {
         Self {
-            heading_rad: 0.0,
+            world_from_deck: UnitQuaternion::identity(),
             mean_position_in_world_m,
             velocity_in_world_mps,
             components,
@@ -208,7 +209,7 @@ impl DeckMotion for IrregularSea {
             position_in_world_m: position,
             velocity_in_world_mps: velocity,
             acceleration_in_world_mps2: Vector3::new(0.0, 0.0, -acceleration),
-            world_from_deck: crate::level_deck(self.heading_rad),
+            world_from_deck: self.world_from_deck,
         }
     }
 
