@@ -11,7 +11,9 @@ use deckland_vision::camera::{CameraModel, CameraMount};
 use deckland_vision::target::{Paint, TargetLayout};
 
 use super::noise::fractal_noise;
-use super::texture::{Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb};
+use super::texture::{
+    Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb, with_wide_vectors,
+};
 
 /// Rays longer than this (m) see the horizon haze, not the sea.
 const FAR_M: f32 = 5_000.0;
@@ -63,6 +65,48 @@ pub struct CameraView {
     pub time_s: f64,
 }
 
+/// Pixels per chunk of the two-pass shading loop.
+const CHUNK: usize = 64;
+
+/// Texture lookups of up to one chunk of pixels, structure-of-arrays.
+struct Lanes {
+    u: [f32; CHUNK],
+    v: [f32; CHUNK],
+    lod: [f32; CHUNK],
+    colour: [u32; CHUNK],
+}
+
+impl Default for Lanes {
+    fn default() -> Self {
+        Self {
+            u: [0.0; CHUNK],
+            v: [0.0; CHUNK],
+            lod: [0.0; CHUNK],
+            colour: [0; CHUNK],
+        }
+    }
+}
+
+impl Lanes {
+    /// Copies lane `from` to lane `to`.
+    #[inline(always)]
+    fn move_lane(&mut self, from: usize, to: usize) {
+        self.u[to] = self.u[from];
+        self.v[to] = self.v[from];
+        self.lod[to] = self.lod[from];
+    }
+
+    /// Samples `texture` for the first `count` lanes.
+    fn sample(&mut self, texture: &MipTexture, count: usize) {
+        texture.sample_batch(
+            &self.u[..count],
+            &self.v[..count],
+            &self.lod[..count],
+            &mut self.colour[..count],
+        );
+    }
+}
+
 /// What a pixel's ray meets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Surface {
@@ -85,9 +129,8 @@ enum Surface {
 pub struct Renderer {
     model: CameraModel,
     mount: CameraMount,
-    /// Per pixel, row-major: the unit ray in the camera frame and the pixel's angular size (rad);
-    /// a zero ray marks a pixel whose distortion cannot be inverted.
-    rays: Vec<[f32; 4]>,
+    /// Per pixel, row-major: the pixel's ray in the camera frame.
+    rays: RayTable,
     deck: MipTexture,
     deck_half_size_m: Vector2<f32>,
     deck_texel_m: f32,
@@ -113,7 +156,7 @@ impl Renderer {
         layout: &TargetLayout,
         settings: RenderSettings,
     ) -> Self {
-        let rays = ray_table(&model);
+        let rays = RayTable::new(&model);
         let deck = bake_deck(layout, settings.deck_texel_m, settings.seed);
         let sea = bake_sea(settings.sea_texel_m, settings.seed);
         Self {
@@ -148,8 +191,19 @@ impl Renderer {
         )
     }
 
-    /// The packed colour of every pixel for one view, handed to `put` with the pixel index.
-    fn shade(&self, view: &CameraView, mut put: impl FnMut(usize, u32)) {
+    /// The packed colours of every pixel for one view, handed to `put` a run at a time with the
+    /// index of the run's first pixel.
+    #[inline(always)]
+    fn shade(&self, view: &CameraView, put: impl FnMut(usize, &[u32])) {
+        with_wide_vectors(
+            #[inline(always)]
+            || self.shade_scalar_code(view, put),
+        )
+    }
+
+    /// [`shade`](Self::shade)'s body, written as plain loops for the compiler to vectorise.
+    #[inline(always)]
+    fn shade_scalar_code(&self, view: &CameraView, mut put: impl FnMut(usize, &[u32])) {
         // The geometry is worked in the deck frame (origin at the target centre, x toward the
         // bow), in f32: metres within a few km of the target.
         let deck_from_world = view.world_from_deck.inverse();
@@ -180,30 +234,37 @@ impl Renderer {
         let half = self.deck_half_size_m;
         let horizon = self.sky[0];
         let m = rotation;
-        // Two passes per chunk of pixels: the ray geometry first, in straight-line float code the
-        // compiler vectorises, then the texture lookups.
-        const CHUNK: usize = 64;
+        // Per chunk of pixels: the ray geometry first, in straight-line float code the compiler
+        // vectorises, then each texture sampled in one batch, then the colours combined.
         let mut kind = [Surface::Invalid; CHUNK];
-        let mut deck_uv = [[0.0f32; 2]; CHUNK];
-        let mut sea_uv = [[0.0f32; 2]; CHUNK];
-        let (mut lods, mut coverage) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
+        let (mut coverage, mut sky_index) = ([0.0f32; CHUNK], [0u8; CHUNK]);
+        let (mut deck_lanes, mut sea_lanes) = (Lanes::default(), Lanes::default());
+        let (mut deck_slot, mut sea_slot) = ([0u8; CHUNK], [0u8; CHUNK]);
+        let mut colours = [0u32; CHUNK];
         // The sea's level of detail is the deck's, shifted by the ratio of their texel sizes.
         let sea_lod_offset = fast_log2(self.deck_texel_m * inverse_sea_texel);
-        for (chunk, rays) in self.rays.chunks(CHUNK).enumerate() {
-            for (k, ray) in rays.iter().enumerate() {
-                let (rx, ry, rz) = (ray[0], ray[1], ray[2]);
-                let dx = m[(0, 0)] * rx + m[(0, 1)] * ry + m[(0, 2)] * rz;
-                let dy = m[(1, 0)] * rx + m[(1, 1)] * ry + m[(1, 2)] * rz;
-                let dz = m[(2, 0)] * rx + m[(2, 1)] * ry + m[(2, 2)] * rz;
+        let table = &self.rays;
+        let rows = table.x.chunks(CHUNK).zip(table.y.chunks(CHUNK));
+        for (chunk, ((ray_x, ray_y), footprint_scale)) in
+            rows.zip(table.footprint.chunks(CHUNK)).enumerate()
+        {
+            let n = ray_x.len();
+            for k in 0..n.min(ray_y.len()).min(footprint_scale.len()) {
+                // The ray (x, y, 1): the plane's hit point does not depend on its length.
+                let (rx, ry, scale) = (ray_x[k], ray_y[k], footprint_scale[k]);
+                let dx = m[(0, 0)] * rx + m[(0, 1)] * ry + m[(0, 2)];
+                let dy = m[(1, 0)] * rx + m[(1, 1)] * ry + m[(1, 2)];
+                let dz = m[(2, 0)] * rx + m[(2, 1)] * ry + m[(2, 2)];
                 let t = height / dz;
                 let (x, y) = (camera.x + t * dx, camera.y + t * dy);
-                // Footprint along the ray's stretched direction: α t / cos(incidence).
-                let footprint = ray[3] * t / dz;
+                // Footprint along the ray's stretched direction: α · distance / cos(incidence)
+                // = α |r|² t / d_z for the ray r = (x, y, 1) of angular size α.
+                let footprint = scale * t / dz;
                 // How much of the footprint lies on the deck: the deck's edge is antialiased by
                 // blending deck and sea over one footprint around it.
                 let inside = (half.x - x.abs()).min(half.y - y.abs());
                 coverage[k] = (0.5 + inside / footprint).clamp(0.0, 1.0);
-                kind[k] = if rz == 0.0 || height <= 0.0 {
+                kind[k] = if scale <= 0.0 || height <= 0.0 {
                     // No ray, or a camera at or below the deck: nothing meaningful to see.
                     Surface::Invalid
                 } else if dz <= 1e-4 {
@@ -219,49 +280,69 @@ impl Renderer {
                 };
                 // The hit point in world axes (relative to the target centre), for the sea.
                 let (north, east) = (bow.x * x - bow.y * y, bow.y * x + bow.x * y);
-                deck_uv[k] = [
-                    (y + half.y) * inverse_deck_texel,
-                    (half.x - x) * inverse_deck_texel,
-                ];
-                sea_uv[k] = [
-                    sea_origin.y + east * inverse_sea_texel,
-                    sea_origin.x + north * inverse_sea_texel,
-                ];
-                lods[k] = if kind[k] == Surface::Sky {
-                    (-dz).clamp(0.0, 1.0)
-                } else {
-                    fast_log2(footprint * inverse_deck_texel)
-                };
+                deck_lanes.u[k] = (y + half.y) * inverse_deck_texel;
+                deck_lanes.v[k] = (half.x - x) * inverse_deck_texel;
+                sea_lanes.u[k] = sea_origin.y + east * inverse_sea_texel;
+                sea_lanes.v[k] = sea_origin.x + north * inverse_sea_texel;
+                let lod = fast_log2(footprint * inverse_deck_texel);
+                deck_lanes.lod[k] = lod;
+                sea_lanes.lod[k] = lod + sea_lod_offset;
+                sky_index[k] = ((-dz).clamp(0.0, 1.0) * 64.0) as u8;
             }
-            for k in 0..rays.len() {
-                let deck = || self.deck.sample(deck_uv[k][0], deck_uv[k][1], lods[k]);
-                let sea = || {
-                    self.sea
-                        .sample(sea_uv[k][0], sea_uv[k][1], lods[k] + sea_lod_offset)
-                };
-                let colour = match kind[k] {
+            let kinds = &kind[..n];
+            if kinds.iter().all(|&k| k == Surface::Deck) {
+                // The common case, all deck (or all sea): sample in place.
+                deck_lanes.sample(&self.deck, n);
+                put(chunk * CHUNK, &deck_lanes.colour[..n]);
+                continue;
+            }
+            if kinds.iter().all(|&k| k == Surface::Sea) {
+                sea_lanes.sample(&self.sea, n);
+                put(chunk * CHUNK, &sea_lanes.colour[..n]);
+                continue;
+            }
+            // A mixed chunk: gather the lanes that show each texture to the front (in place and
+            // branch-free: every pixel writes a slot, only those that need it advance the count).
+            let (mut deck_count, mut sea_count) = (0, 0);
+            for k in 0..n {
+                let needs_deck = matches!(kind[k], Surface::Deck | Surface::DeckEdge);
+                let needs_sea = matches!(kind[k], Surface::Sea | Surface::DeckEdge);
+                deck_lanes.move_lane(k, deck_count);
+                deck_slot[k] = deck_count as u8;
+                deck_count += usize::from(needs_deck);
+                sea_lanes.move_lane(k, sea_count);
+                sea_slot[k] = sea_count as u8;
+                sea_count += usize::from(needs_sea);
+            }
+            deck_lanes.sample(&self.deck, deck_count);
+            sea_lanes.sample(&self.sea, sea_count);
+            for k in 0..n {
+                let deck = || deck_lanes.colour[usize::from(deck_slot[k])];
+                let sea = || sea_lanes.colour[usize::from(sea_slot[k])];
+                colours[k] = match kind[k] {
                     Surface::Invalid => 0,
-                    Surface::Sky => self.sky[(lods[k] * 64.0) as usize],
+                    Surface::Sky => self.sky[usize::from(sky_index[k])],
                     Surface::Horizon => horizon,
                     Surface::Deck => deck(),
                     Surface::Sea => sea(),
                     Surface::DeckEdge => blend_packed(sea(), deck(), (coverage[k] * 256.0) as u32),
                 };
-                put(chunk * CHUNK + k, colour);
             }
+            put(chunk * CHUNK, &colours[..n]);
         }
     }
 
     /// Per-pixel RGB sums over `views` (several views along the exposure give motion blur).
     fn accumulate(&self, views: &[CameraView]) -> Vec<[u32; 3]> {
-        let mut sums = vec![[0u32; 3]; self.rays.len()];
+        let mut sums = vec![[0u32; 3]; self.rays.footprint.len()];
         for view in views {
-            self.shade(view, |i, colour| {
-                let [r, g, b] = unpack_rgb(colour);
-                let s = &mut sums[i];
-                s[0] += u32::from(r);
-                s[1] += u32::from(g);
-                s[2] += u32::from(b);
+            self.shade(view, |start, colours| {
+                for (s, &colour) in sums[start..start + colours.len()].iter_mut().zip(colours) {
+                    let [r, g, b] = unpack_rgb(colour);
+                    s[0] += u32::from(r);
+                    s[1] += u32::from(g);
+                    s[2] += u32::from(b);
+                }
             });
         }
         sums
@@ -301,8 +382,11 @@ impl Renderer {
         }
         let buffer: &mut [u8] = out;
         if views.len() == 1 && self.plain_sensor() {
-            self.shade(&views[0], |i, colour| {
-                buffer[3 * i..3 * i + 3].copy_from_slice(&unpack_rgb(colour))
+            self.shade(&views[0], |start, colours| {
+                let pixels = buffer[3 * start..3 * (start + colours.len())].chunks_exact_mut(3);
+                for (pixel, &colour) in pixels.zip(colours) {
+                    pixel.copy_from_slice(&unpack_rgb(colour));
+                }
             });
             return;
         }
@@ -326,9 +410,12 @@ impl Renderer {
         // Rec. 601 weights in 1/256: 77 R + 150 G + 29 B.
         let luma = |[r, g, b]: [u32; 3]| 77 * r + 150 * g + 29 * b;
         if views.len() == 1 && self.plain_sensor() {
-            self.shade(&views[0], |i, colour| {
-                let [r, g, b] = unpack_rgb(colour);
-                buffer[i] = ((luma([u32::from(r), u32::from(g), u32::from(b)]) + 128) >> 8) as u8;
+            self.shade(&views[0], |start, colours| {
+                for (pixel, &colour) in buffer[start..start + colours.len()].iter_mut().zip(colours)
+                {
+                    let [r, g, b] = unpack_rgb(colour).map(u32::from);
+                    *pixel = ((luma([r, g, b]) + 128) >> 8) as u8;
+                }
             });
             return;
         }
@@ -341,39 +428,56 @@ impl Renderer {
     }
 }
 
-/// The unit ray and angular size of every pixel centre.
-fn ray_table(model: &CameraModel) -> Vec<[f32; 4]> {
-    let (w, h) = (model.intrinsics().width_px, model.intrinsics().height_px);
-    let mut rays = Vec::with_capacity((w * h) as usize);
-    for v in 0..h {
-        for u in 0..w {
-            let (uf, vf) = (f64::from(u), f64::from(v));
-            let ray = model.pixel_to_ray(&Point2::new(uf, vf));
-            let across = model.pixel_to_ray(&Point2::new(uf + 1.0, vf));
-            let down = model.pixel_to_ray(&Point2::new(uf, vf + 1.0));
-            rays.push(match (ray, across, down) {
-                (Some(r), Some(a), Some(d)) => {
-                    let size = r
-                        .dot(&a)
-                        .clamp(-1.0, 1.0)
-                        .acos()
-                        .max(r.dot(&d).clamp(-1.0, 1.0).acos());
-                    [r.x as f32, r.y as f32, r.z as f32, size as f32]
-                }
-                (Some(r), _, _) => {
-                    let k = model.intrinsics();
-                    [
-                        r.x as f32,
-                        r.y as f32,
-                        r.z as f32,
-                        (1.0 / k.fx_px.min(k.fy_px)) as f32,
-                    ]
-                }
-                _ => [0.0; 4],
-            });
+/// The ray of every pixel centre, structure-of-arrays so that the shading loop loads whole
+/// vectors: the ray is `(x, y, 1)` in the camera frame (the lens is a pinhole with distortion:
+/// every ray looks forward), and `footprint` is α |r|², with α the pixel's angular size (rad),
+/// the factor that turns the ray parameter of a hit into the pixel's footprint there. A
+/// footprint of 0 marks a pixel whose distortion cannot be inverted.
+#[derive(Debug, Clone)]
+struct RayTable {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    footprint: Vec<f32>,
+}
+
+impl RayTable {
+    fn new(model: &CameraModel) -> Self {
+        let (w, h) = (model.intrinsics().width_px, model.intrinsics().height_px);
+        let count = (w * h) as usize;
+        let mut table = Self {
+            x: Vec::with_capacity(count),
+            y: Vec::with_capacity(count),
+            footprint: Vec::with_capacity(count),
+        };
+        for v in 0..h {
+            for u in 0..w {
+                let (uf, vf) = (f64::from(u), f64::from(v));
+                let ray_at = |u: f64, v: f64| {
+                    model
+                        .pixel_to_ray(&Point2::new(u, v))
+                        .map(|r| r.into_inner())
+                };
+                let (ray, across, down) =
+                    (ray_at(uf, vf), ray_at(uf + 1.0, vf), ray_at(uf, vf + 1.0));
+                let angle = |a: &Vector3<f64>, b: &Vector3<f64>| a.dot(b).clamp(-1.0, 1.0).acos();
+                let (ray, size) = match (ray, across, down) {
+                    (Some(r), Some(a), Some(d)) if r.z > 0.0 => {
+                        (r, angle(&r, &a).max(angle(&r, &d)))
+                    }
+                    (Some(r), _, _) if r.z > 0.0 => {
+                        let k = model.intrinsics();
+                        (r, 1.0 / k.fx_px.min(k.fy_px))
+                    }
+                    _ => (Vector3::z(), 0.0),
+                };
+                let forward = ray / ray.z;
+                table.x.push(forward.x as f32);
+                table.y.push(forward.y as f32);
+                table.footprint.push((size * forward.norm_squared()) as f32);
+            }
         }
+        table
     }
-    rays
 }
 
 /// The texels of a `width` × `height` image, row-major, rows computed in parallel. Each texel
@@ -458,4 +562,51 @@ fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
         ])
     });
     MipTexture::new(size, size, texels, Addressing::Wrap)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use deckland_vision::camera::{BrownConrady, PinholeIntrinsics};
+
+    #[test]
+    fn vector_and_portable_paths_render_the_same_frame() {
+        let intrinsics = PinholeIntrinsics::from_horizontal_fov(160, 120, 100f64.to_radians());
+        let lens = BrownConrady {
+            k1: -0.05,
+            ..BrownConrady::none()
+        };
+        let model = CameraModel::new(intrinsics, lens).unwrap();
+        let renderer = Renderer::new(
+            model,
+            CameraMount::default(),
+            &TargetLayout::paper_default(),
+            RenderSettings::default(),
+        );
+        // Pitched 60° nose up at 3 m, off to one side of the deck: deck, its edge, sea, and sky
+        // over the horizon are all in the frame.
+        let view = CameraView {
+            world_from_body: UnitQuaternion::from_euler_angles(0.2, 1.05, 0.4),
+            body_position_in_world_m: Vector3::new(-1.0, 1.5, -3.0),
+            deck_position_in_world_m: Vector3::zeros(),
+            world_from_deck: UnitQuaternion::from_euler_angles(0.0, 0.0, 0.7),
+            time_s: 2.0,
+        };
+        let mut vector = RgbImage::new(1, 1);
+        renderer.render_rgb(&[view], 0, &mut vector);
+        super::super::texture::PORTABLE_ONLY.set(true);
+        let mut portable = RgbImage::new(1, 1);
+        renderer.render_rgb(&[view], 0, &mut portable);
+        super::super::texture::PORTABLE_ONLY.set(false);
+        assert!(vector.as_raw() == portable.as_raw(), "the two paths differ");
+        // The view was chosen to show everything: sky (pale) in the top row, the sea (dark
+        // blue) above the deck, the deck (grey) at the bottom.
+        let pixel = |u: u32, v: u32| vector.get_pixel(u, v).0.map(i32::from);
+        let [r, g, b] = pixel(20, 0);
+        assert!(r > 120 && b > r, "sky {r} {g} {b}");
+        let [r, g, b] = pixel(20, 40);
+        assert!(r < 60 && b > r + 40, "sea {r} {g} {b}");
+        let [r, g, b] = pixel(80, 100);
+        assert!((r - b).abs() < 30 && r > 40, "deck {r} {g} {b}");
+    }
 }

@@ -8,7 +8,31 @@
 //!
 //! Texels are packed RGBA8 and filtered in integer arithmetic, two channels per multiply
 //! (`0x00BB00RR` and `0x00AA00GG` lanes), with coordinates and weights in 1/256 of a texel and
-//! of a level: no float↔int round trips and no library calls on the per-pixel path.
+//! of a level: no float↔int round trips and no library calls on the per-pixel path. All levels
+//! live in one buffer with per-level tables, and every lookup is branch-free, so batches of
+//! samples run eight at a time on AVX2 (`avx2`) with exactly the scalar results.
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
+#[cfg(test)]
+thread_local! {
+    /// Set by tests to take the portable path on this thread, to compare it with the vector one.
+    pub(super) static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` compiled for the widest vector unit the CPU has (see `avx2::with_avx2`).
+#[inline(always)]
+pub(super) fn with_wide_vectors<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        avx2::with_avx2(f)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        f()
+    }
+}
 
 /// How coordinates outside the texture are treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -22,6 +46,11 @@ pub enum Addressing {
 /// Sub-texel and sub-level resolution: 8 fractional bits.
 pub const FRACTION_BITS: u32 = 8;
 const ONE: i32 = 1 << FRACTION_BITS;
+/// Texel coordinates are clamped to ± this (in 1/256 texel) before conversion to integers, so
+/// that every finite coordinate converts the same way on every path.
+const COORDINATE_LIMIT: i32 = 1 << 30;
+/// Likewise for the level of detail (in 1/256 level), far past any chain's top.
+const LOD_LIMIT: i32 = 1 << 20;
 
 /// Packs RGB in [0, 1] into 0x00BBGGRR.
 pub fn pack_rgb(rgb: [f32; 3]) -> u32 {
@@ -50,7 +79,7 @@ pub fn blend_packed(a: u32, b: u32, w: u32) -> u32 {
     lerp_packed(a, b, w.min(256))
 }
 
-/// One level.
+/// One level, while the chain is built.
 #[derive(Debug, Clone, PartialEq)]
 struct Level {
     width: i32,
@@ -86,10 +115,19 @@ impl Level {
     }
 }
 
-/// A mip chain.
+/// Room for every level of the largest texture allowed (2²⁰ texels a side: 21 levels).
+const MAX_LEVELS: usize = 32;
+
+/// A mip chain: all levels in one buffer, with per-level tables indexed by level number, so
+/// that a batch of samples at different levels is straight-line code the compiler vectorises.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MipTexture {
-    levels: Vec<Level>,
+    texels: Vec<u32>,
+    width: [i32; MAX_LEVELS],
+    height: [i32; MAX_LEVELS],
+    offset: [i32; MAX_LEVELS],
+    /// Index of the coarsest level (1 × 1).
+    top_level: usize,
     addressing: Addressing,
 }
 
@@ -97,94 +135,148 @@ impl MipTexture {
     /// Builds the chain from a full-resolution image of packed texels (row-major).
     pub fn new(width: usize, height: usize, texels: Vec<u32>, addressing: Addressing) -> Self {
         assert_eq!(texels.len(), width * height, "texture size mismatch");
+        assert!(width >= 1 && height >= 1, "empty texture");
         assert!(width <= 1 << 20 && height <= 1 << 20, "texture too large");
+        // All levels together hold under 4/3 of the finest: their offsets fit in i32.
+        assert!(width * height <= 1 << 29, "texture too large");
         if addressing == Addressing::Wrap {
             assert!(
                 width.is_power_of_two() && height.is_power_of_two(),
                 "wrapped textures need power-of-two sizes"
             );
         }
-        let mut levels = vec![Level {
+        let mut level = Level {
             width: width as i32,
             height: height as i32,
             texels,
-        }];
-        while levels.last().is_some_and(|l| l.width > 1 || l.height > 1) {
-            let next = levels.last().map(Level::downsampled);
-            levels.extend(next);
+        };
+        let mut chain = Self {
+            texels: Vec::new(),
+            width: [1; MAX_LEVELS],
+            height: [1; MAX_LEVELS],
+            offset: [0; MAX_LEVELS],
+            top_level: 0,
+            addressing,
+        };
+        for index in 0.. {
+            chain.width[index] = level.width;
+            chain.height[index] = level.height;
+            chain.offset[index] = chain.texels.len() as i32;
+            chain.texels.extend_from_slice(&level.texels);
+            chain.top_level = index;
+            if level.width == 1 && level.height == 1 {
+                break;
+            }
+            level = level.downsampled();
         }
-        Self { levels, addressing }
+        // Levels past the top repeat it, so a lookup one level up from the top is valid.
+        for index in chain.top_level + 1..MAX_LEVELS {
+            chain.offset[index] = chain.offset[chain.top_level];
+        }
+        chain
     }
 
     /// Width of the finest level (texels).
     pub fn width(&self) -> usize {
-        self.levels[0].width as usize
+        self.width[0] as usize
     }
 
     /// Height of the finest level (texels).
     pub fn height(&self) -> usize {
-        self.levels[0].height as usize
+        self.height[0] as usize
     }
 
     /// Number of levels.
     pub fn level_count(&self) -> usize {
-        self.levels.len()
+        self.top_level + 1
     }
 
     /// Bilinear sample of `level` at finest-level coordinates `(x, y)` in 1/256 texel.
-    // Always inlined: the two bilinear samples of a trilinear lookup are independent, and
-    // inlined side by side their loads overlap.
+    /// Branch-free, with every index clamped into the buffer, so a loop of these vectorises.
     #[inline(always)]
-    fn bilinear(&self, level: usize, x: i32, y: i32) -> u32 {
-        let l = &self.levels[level];
+    fn bilinear<const WRAP: bool>(&self, level: usize, x: i32, y: i32) -> u32 {
+        let level = level % MAX_LEVELS;
+        let (width, height) = (self.width[level], self.height[level]);
         // This level's coordinates, shifted so texel centres fall on whole numbers.
         let (x, y) = ((x >> level) - ONE / 2, (y >> level) - ONE / 2);
         let (xi, yi) = (x >> FRACTION_BITS, y >> FRACTION_BITS);
         let (fx, fy) = ((x & (ONE - 1)) as u32, (y & (ONE - 1)) as u32);
-        let (x0, x1, y0, y1) = match self.addressing {
-            Addressing::Wrap => {
-                let (mw, mh) = (l.width - 1, l.height - 1);
-                (xi & mw, (xi + 1) & mw, yi & mh, (yi + 1) & mh)
-            }
-            Addressing::Clamp => {
-                let clamp = |v: i32, hi: i32| v.clamp(0, hi - 1);
-                (
-                    clamp(xi, l.width),
-                    clamp(xi + 1, l.width),
-                    clamp(yi, l.height),
-                    clamp(yi + 1, l.height),
-                )
-            }
+        let (x0, x1, y0, y1) = if WRAP {
+            let (mw, mh) = (width - 1, height - 1);
+            (xi & mw, (xi + 1) & mw, yi & mh, (yi + 1) & mh)
+        } else {
+            let clamp = |v: i32, hi: i32| v.clamp(0, hi - 1);
+            (
+                clamp(xi, width),
+                clamp(xi + 1, width),
+                clamp(yi, height),
+                clamp(yi + 1, height),
+            )
         };
-        let (row0, row1) = ((y0 * l.width) as usize, (y1 * l.width) as usize);
-        let top = lerp_packed(
-            l.texels[row0 + x0 as usize],
-            l.texels[row0 + x1 as usize],
-            fx,
-        );
-        let bottom = lerp_packed(
-            l.texels[row1 + x0 as usize],
-            l.texels[row1 + x1 as usize],
-            fx,
-        );
+        let base = self.offset[level];
+        let (row0, row1) = (base + y0 * width, base + y1 * width);
+        // Indices are in the buffer by construction; `get` keeps that unproven fact from
+        // becoming a panic branch that would stop vectorisation.
+        let texel = |i: i32| self.texels.get(i as usize).copied().unwrap_or(0);
+        let top = lerp_packed(texel(row0 + x0), texel(row0 + x1), fx);
+        let bottom = lerp_packed(texel(row1 + x0), texel(row1 + x1), fx);
         lerp_packed(top, bottom, fy)
+    }
+
+    #[inline(always)]
+    fn trilinear<const WRAP: bool>(&self, u: f32, v: f32, lod: f32) -> u32 {
+        let fixed = |c: f32, limit: i32| (c * ONE as f32).clamp(-limit as f32, limit as f32) as i32;
+        let (x, y) = (fixed(u, COORDINATE_LIMIT), fixed(v, COORDINATE_LIMIT));
+        let top = (self.top_level as i32) << FRACTION_BITS;
+        let lod = fixed(lod, LOD_LIMIT).clamp(0, top);
+        let level = (lod >> FRACTION_BITS) as usize;
+        let blend = (lod & (ONE - 1)) as u32;
+        // At the top level the blend is 0 and the level above repeats the top: the lerp then
+        // returns the first sample exactly.
+        lerp_packed(
+            self.bilinear::<WRAP>(level, x, y),
+            self.bilinear::<WRAP>(level + 1, x, y),
+            blend,
+        )
     }
 
     /// Trilinear sample at finest-level texel coordinates `(u, v)` (texel centres at
     /// integer + 0.5) and level of detail `lod` (0 = finest; clamped to the chain). Returns a
     /// packed texel.
-    #[inline(always)]
     pub fn sample(&self, u: f32, v: f32, lod: f32) -> u32 {
-        let (x, y) = ((u * ONE as f32) as i32, (v * ONE as f32) as i32);
-        let top = ((self.levels.len() - 1) as i32) << FRACTION_BITS;
-        let lod = ((lod * ONE as f32) as i32).clamp(0, top);
-        let level = (lod >> FRACTION_BITS) as usize;
-        let blend = (lod & (ONE - 1)) as u32;
-        let a = self.bilinear(level, x, y);
-        if blend == 0 {
-            return a;
+        match self.addressing {
+            Addressing::Wrap => self.trilinear::<true>(u, v, lod),
+            Addressing::Clamp => self.trilinear::<false>(u, v, lod),
         }
-        lerp_packed(a, self.bilinear(level + 1, x, y), blend)
+    }
+
+    /// [`sample`](Self::sample) for each `(u[k], v[k], lod[k])` into `out[k]`; as many samples
+    /// as the shortest of the four slices.
+    pub fn sample_batch(&self, u: &[f32], v: &[f32], lod: &[f32], out: &mut [u32]) {
+        #[cfg(target_arch = "x86_64")]
+        if avx2::available() {
+            match self.addressing {
+                Addressing::Wrap => avx2::sample_batch::<true>(self, u, v, lod, out),
+                Addressing::Clamp => avx2::sample_batch::<false>(self, u, v, lod, out),
+            }
+            return;
+        }
+        self.sample_batch_scalar(u, v, lod, out);
+    }
+
+    /// [`sample_batch`](Self::sample_batch) one lane at a time (the path on CPUs without AVX2,
+    /// and the reference the vector path is tested against).
+    pub fn sample_batch_scalar(&self, u: &[f32], v: &[f32], lod: &[f32], out: &mut [u32]) {
+        match self.addressing {
+            Addressing::Wrap => run::<true>(self, u, v, lod, out),
+            Addressing::Clamp => run::<false>(self, u, v, lod, out),
+        }
+    }
+}
+
+fn run<const WRAP: bool>(texture: &MipTexture, u: &[f32], v: &[f32], lod: &[f32], out: &mut [u32]) {
+    for (((out, &u), &v), &lod) in out.iter_mut().zip(u).zip(v).zip(lod) {
+        *out = texture.trilinear::<WRAP>(u, v, lod);
     }
 }
 
@@ -312,6 +404,57 @@ mod tests {
                 (a - b).abs() < 0.02 * (level1 - level2).abs() + 0.005,
                 "lod {lod}: {a} vs {b}"
             );
+        }
+    }
+
+    /// A texture of random texels (so that every level differs from its neighbours).
+    fn random_texture(width: usize, height: usize, addressing: Addressing) -> MipTexture {
+        let mut state = 99u64;
+        let texels = (0..width * height)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 40) as u32 & 0x00ff_ffff
+            })
+            .collect();
+        MipTexture::new(width, height, texels, addressing)
+    }
+
+    #[test]
+    fn batches_match_single_samples_bit_for_bit_on_every_path() {
+        // Odd sizes (clamped) and power-of-two sizes (wrapped); coordinates inside, outside and
+        // far outside the texture, levels below zero and past the top, and a lane count that
+        // leaves a remainder after the eight-wide groups.
+        for texture in [
+            random_texture(37, 23, Addressing::Clamp),
+            random_texture(64, 16, Addressing::Wrap),
+        ] {
+            let mut state = 7u64;
+            let mut uniform = |low: f32, high: f32| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                low + (high - low) * ((state >> 40) as f32 / (1u64 << 24) as f32)
+            };
+            let count = 1003;
+            let mut u: Vec<f32> = (0..count).map(|_| uniform(-150.0, 150.0)).collect();
+            let v: Vec<f32> = (0..count).map(|_| uniform(-100.0, 100.0)).collect();
+            let lod: Vec<f32> = (0..count).map(|_| uniform(-2.0, 9.0)).collect();
+            u[0] = 1e12;
+            u[1] = -1e12;
+            u[2] = 0.5;
+            let singles: Vec<u32> = (0..count)
+                .map(|k| texture.sample(u[k], v[k], lod[k]))
+                .collect();
+            let mut batch = vec![0; count];
+            texture.sample_batch(&u, &v, &lod, &mut batch);
+            assert_eq!(batch, singles, "vector path");
+            let mut portable = vec![0; count];
+            texture.sample_batch_scalar(&u, &v, &lod, &mut portable);
+            assert_eq!(portable, singles, "portable path");
+            // The levels really are mixed, and blends between them happen.
+            assert!(lod.iter().any(|&l| l > 1.2 && l < 1.8) && lod.iter().any(|&l| l > 6.0));
         }
     }
 

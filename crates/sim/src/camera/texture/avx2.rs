@@ -1,0 +1,248 @@
+//! Trilinear sampling of eight lanes at once with AVX2, the renderer's hot loop.
+//!
+//! Lane for lane the same integer arithmetic as the scalar [`MipTexture::trilinear`], so both
+//! paths give identical texels (a test holds them to it). The packed-channel lerps run on 16-bit
+//! lanes: with 8-bit channels and weights ≤ 256 no 16-bit lane overflows, so this is the scalar
+//! 32-bit arithmetic without its (absent) carries.
+//!
+//! This is the workspace's only unsafe code: the intrinsics need AVX2, which [`available`] checks at run
+//! time, and the gathers read memory through raw pointers. Every gathered index is in bounds by
+//! construction; see [`Kernel::bilinear`].
+
+#![allow(unsafe_code)]
+
+use std::arch::x86_64::{
+    __m256, __m256i, _mm256_add_epi16, _mm256_add_epi32, _mm256_and_si256, _mm256_cvttps_epi32,
+    _mm256_i32gather_epi32, _mm256_loadu_ps, _mm256_max_epi32, _mm256_max_ps, _mm256_min_epi32,
+    _mm256_min_ps, _mm256_mul_ps, _mm256_mullo_epi16, _mm256_mullo_epi32, _mm256_or_si256,
+    _mm256_set1_epi32, _mm256_set1_ps, _mm256_slli_epi32, _mm256_srai_epi32, _mm256_srav_epi32,
+    _mm256_srli_epi16, _mm256_srli_epi32, _mm256_srlv_epi32, _mm256_storeu_si256, _mm256_sub_epi32,
+};
+
+use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
+
+/// Whether this CPU can run the kernel (the answer is cached by the standard library).
+pub(super) fn available() -> bool {
+    #[cfg(test)]
+    if super::PORTABLE_ONLY.get() {
+        return false;
+    }
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
+/// Samples `out.len()` lanes, eight at a time; the scalar path takes a remainder of under eight.
+/// The input slices must be at least as long as `out`.
+pub(super) fn sample_batch<const WRAP: bool>(
+    texture: &MipTexture,
+    u: &[f32],
+    v: &[f32],
+    lod: &[f32],
+    out: &mut [u32],
+) {
+    assert!(available(), "AVX2 kernel called on a CPU without AVX2");
+    // SAFETY: AVX2 is present (checked above).
+    unsafe { sample_batch_avx2::<WRAP>(texture, u, v, lod, out) }
+}
+
+#[target_feature(enable = "avx2")]
+fn sample_batch_avx2<const WRAP: bool>(
+    texture: &MipTexture,
+    u: &[f32],
+    v: &[f32],
+    lod: &[f32],
+    out: &mut [u32],
+) {
+    let n = out.len().min(u.len()).min(v.len()).min(lod.len());
+    let kernel = Kernel::<WRAP>::new(texture);
+    let whole = n - n % 8;
+    for start in (0..whole).step_by(8) {
+        let lanes = start..start + 8;
+        // SAFETY: each slice holds the eight floats of `lanes` (start + 8 ≤ n ≤ its length).
+        let (u8, v8, lod8) = unsafe {
+            (
+                _mm256_loadu_ps(u[lanes.clone()].as_ptr()),
+                _mm256_loadu_ps(v[lanes.clone()].as_ptr()),
+                _mm256_loadu_ps(lod[lanes.clone()].as_ptr()),
+            )
+        };
+        let texels = kernel.trilinear(u8, v8, lod8);
+        // SAFETY: `out[lanes]` holds eight u32, the 32 bytes stored.
+        unsafe { _mm256_storeu_si256(out[lanes].as_mut_ptr().cast::<__m256i>(), texels) };
+    }
+    for k in whole..n {
+        out[k] = texture.trilinear::<WRAP>(u[k], v[k], lod[k]);
+    }
+}
+
+/// The texture's tables, as pointers for the gathers.
+struct Kernel<'a, const WRAP: bool> {
+    texture: &'a MipTexture,
+}
+
+impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
+    fn new(texture: &'a MipTexture) -> Self {
+        // The gathers take i32 indices: the buffer must be addressable by them.
+        assert!(texture.texels.len() <= i32::MAX as usize);
+        Self { texture }
+    }
+
+    /// One level's table entry for each lane's `level` (each in 0..MAX_LEVELS).
+    #[target_feature(enable = "avx2")]
+    fn table(table: &[i32; MAX_LEVELS], level: __m256i) -> __m256i {
+        // SAFETY: every lane of `level` is in 0..MAX_LEVELS (the callers clamp it), the table's
+        // length.
+        unsafe { _mm256_i32gather_epi32::<4>(table.as_ptr(), level) }
+    }
+
+    /// Per 16-bit lane `a + (b − a) · w/256` of packed texels, `w` in [0, 256] per 32-bit lane.
+    #[target_feature(enable = "avx2")]
+    fn lerp(a: __m256i, b: __m256i, w: __m256i) -> __m256i {
+        let low = _mm256_set1_epi32(0x00ff_00ff);
+        let half = _mm256_set1_epi32(0x0080_0080);
+        // The weight in both 16-bit halves of each lane.
+        let w = _mm256_or_si256(w, _mm256_slli_epi32::<16>(w));
+        let inverse = _mm256_sub_epi32(_mm256_set1_epi32(0x0100_0100), w);
+        let mix = |a: __m256i, b: __m256i| {
+            let sum = _mm256_add_epi16(
+                _mm256_add_epi16(_mm256_mullo_epi16(a, inverse), _mm256_mullo_epi16(b, w)),
+                half,
+            );
+            _mm256_srli_epi16::<8>(sum)
+        };
+        let red_blue = mix(_mm256_and_si256(a, low), _mm256_and_si256(b, low));
+        let green_alpha = mix(
+            _mm256_and_si256(_mm256_srli_epi32::<8>(a), low),
+            _mm256_and_si256(_mm256_srli_epi32::<8>(b), low),
+        );
+        _mm256_or_si256(red_blue, _mm256_slli_epi32::<8>(green_alpha))
+    }
+
+    /// A level's size for each lane's `level`: ⌈finest / 2^level⌉ = ((finest − 1) >> level) + 1,
+    /// which is what repeated halving with rounding up gives (1 past the top).
+    #[target_feature(enable = "avx2")]
+    fn level_size(finest: i32, level: __m256i) -> __m256i {
+        let one = _mm256_set1_epi32(1);
+        _mm256_add_epi32(_mm256_srlv_epi32(_mm256_set1_epi32(finest - 1), level), one)
+    }
+
+    /// Bilinear samples at finest-level coordinates in 1/256 texel, of the level whose size
+    /// and buffer offset each lane gives.
+    ///
+    /// Bounds: with `x0, x1` in `0..width` and `y0, y1` in `0..height` (clamped, or masked for
+    /// wrapped power-of-two sizes), the index `offset + y · width + x` lies inside the level,
+    /// which lies inside the buffer.
+    #[target_feature(enable = "avx2")]
+    fn bilinear(
+        &self,
+        level: __m256i,
+        (width, height, offset): (__m256i, __m256i, __m256i),
+        x: __m256i,
+        y: __m256i,
+    ) -> __m256i {
+        let t = self.texture;
+        let one = _mm256_set1_epi32(1);
+        let centre = _mm256_set1_epi32(ONE / 2);
+        let mask = _mm256_set1_epi32(ONE - 1);
+        let x = _mm256_sub_epi32(_mm256_srav_epi32(x, level), centre);
+        let y = _mm256_sub_epi32(_mm256_srav_epi32(y, level), centre);
+        let (xi, yi) = (
+            _mm256_srai_epi32::<{ FRACTION_BITS as i32 }>(x),
+            _mm256_srai_epi32::<{ FRACTION_BITS as i32 }>(y),
+        );
+        let (fx, fy) = (_mm256_and_si256(x, mask), _mm256_and_si256(y, mask));
+        let (x1, y1) = (_mm256_add_epi32(xi, one), _mm256_add_epi32(yi, one));
+        let (last_x, last_y) = (_mm256_sub_epi32(width, one), _mm256_sub_epi32(height, one));
+        let fit = |v: __m256i, last: __m256i| {
+            if WRAP {
+                _mm256_and_si256(v, last)
+            } else {
+                _mm256_min_epi32(_mm256_max_epi32(v, _mm256_set1_epi32(0)), last)
+            }
+        };
+        let (x0, x1, y0, y1) = (
+            fit(xi, last_x),
+            fit(x1, last_x),
+            fit(yi, last_y),
+            fit(y1, last_y),
+        );
+        let row0 = _mm256_add_epi32(offset, _mm256_mullo_epi32(y0, width));
+        let row1 = _mm256_add_epi32(offset, _mm256_mullo_epi32(y1, width));
+        let base = t.texels.as_ptr().cast::<i32>();
+        // SAFETY: every index is inside `texels` (see above), which the gathers read as i32.
+        let (a, b, c, d) = unsafe {
+            (
+                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row0, x0)),
+                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row0, x1)),
+                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row1, x0)),
+                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row1, x1)),
+            )
+        };
+        Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn trilinear(&self, u: __m256, v: __m256, lod: __m256) -> __m256i {
+        let scale = _mm256_set1_ps(ONE as f32);
+        let fixed = |c: __m256, limit: f32| {
+            let c = _mm256_mul_ps(c, scale);
+            let c = _mm256_min_ps(
+                _mm256_max_ps(c, _mm256_set1_ps(-limit)),
+                _mm256_set1_ps(limit),
+            );
+            _mm256_cvttps_epi32(c)
+        };
+        let (x, y) = (
+            fixed(u, COORDINATE_LIMIT as f32),
+            fixed(v, COORDINATE_LIMIT as f32),
+        );
+        let top = _mm256_set1_epi32((self.texture.top_level as i32) << FRACTION_BITS);
+        let lod = _mm256_min_epi32(
+            _mm256_max_epi32(fixed(lod, LOD_LIMIT as f32), _mm256_set1_epi32(0)),
+            top,
+        );
+        let level = _mm256_srai_epi32::<{ FRACTION_BITS as i32 }>(lod);
+        let blend = _mm256_and_si256(lod, _mm256_set1_epi32(ONE - 1));
+        let t = self.texture;
+        // Sizes from the level number; offsets from the table for the finer level, and for the
+        // coarser one by stepping over the finer (held at the top, which the top repeats).
+        let coarser_level = _mm256_add_epi32(level, _mm256_set1_epi32(1));
+        let (width, height) = (
+            Self::level_size(t.width[0], level),
+            Self::level_size(t.height[0], level),
+        );
+        let offset = Self::table(&t.offset, level);
+        let coarser_offset = _mm256_min_epi32(
+            _mm256_add_epi32(offset, _mm256_mullo_epi32(width, height)),
+            _mm256_set1_epi32(t.offset[t.top_level]),
+        );
+        let finer = self.bilinear(level, (width, height, offset), x, y);
+        let coarser = self.bilinear(
+            coarser_level,
+            (
+                Self::level_size(t.width[0], coarser_level),
+                Self::level_size(t.height[0], coarser_level),
+                coarser_offset,
+            ),
+            x,
+            y,
+        );
+        Self::lerp(finer, coarser, blend)
+    }
+}
+
+/// Runs `f` compiled for AVX2 where the CPU has it: `f` is inlined into a function built with
+/// the feature, so its loops vectorise eight floats wide. Plain IEEE arithmetic gives the same
+/// results either way (no fused multiply-adds are enabled).
+#[inline(always)]
+pub(in crate::camera) fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    #[target_feature(enable = "avx2")]
+    fn run<R>(f: impl FnOnce() -> R) -> R {
+        f()
+    }
+    if available() {
+        // SAFETY: AVX2 is present.
+        unsafe { run(f) }
+    } else {
+        f()
+    }
+}
