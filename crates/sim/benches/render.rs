@@ -51,7 +51,7 @@ fn rgb(bencher: divan::Bencher, (width, height): (u32, u32)) {
     bencher.bench_local(|| r.render_rgb(&[view()], 0, divan::black_box(&mut frame)));
 }
 
-#[divan::bench(args = [(640, 480)])]
+#[divan::bench(args = [(320, 240), (640, 480), (1280, 720)])]
 fn gray(bencher: divan::Bencher, (width, height): (u32, u32)) {
     let r = renderer(width, height);
     let mut frame = GrayImage::new(width, height);

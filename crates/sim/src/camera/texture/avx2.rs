@@ -5,9 +5,9 @@
 //! lanes: with 8-bit channels and weights ≤ 256 no 16-bit lane overflows, so this is the scalar
 //! 32-bit arithmetic without its (absent) carries.
 //!
-//! This is the workspace's only unsafe code: the intrinsics need AVX2, which [`available`] checks at run
-//! time, and the gathers read memory through raw pointers. Every gathered index is in bounds by
-//! construction; see [`Kernel::bilinear`].
+//! This is the workspace's only unsafe code: the intrinsics need AVX2, which [`available`]
+//! checks at run time, and the gathers read memory through raw pointers. Every gathered index
+//! is in bounds by construction; see [`Kernel::bilinear`].
 
 #![allow(unsafe_code)]
 
