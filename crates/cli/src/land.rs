@@ -33,7 +33,8 @@ pub struct LandArgs {
     #[arg(long)]
     no_plots: bool,
 
-    /// Also render every camera frame of the run (at camera.rate_hz) as PNG into DIR/frames/.
+    /// Also render every camera frame of the run (at camera.rate_hz) as PNG into DIR/frames/,
+    /// with frames.csv, and write imu.csv and camera.yaml: a recording `deckland perceive` reads.
     #[arg(long)]
     frames: bool,
 }
@@ -115,6 +116,7 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
     write_outputs(&out_dir, &scenario, &result, &summary, !args.no_plots)?;
     if args.frames {
         crate::render::write_run_frames(&out_dir.join("frames"), &scenario, &result.records)?;
+        crate::render::write_recording(&out_dir, &scenario, &result.records)?;
     }
     print_summary(&scenario, &summary, &out_dir, !args.no_plots, args.frames);
     Ok(summary.landed && summary.within_limits)

@@ -6,6 +6,7 @@
 //! 1 anything else.
 
 mod land;
+mod perceive;
 mod plots;
 mod render;
 
@@ -41,6 +42,9 @@ enum Command {
     Land(land::LandArgs),
     /// Render the camera's view at one instant of a scenario to a PNG file.
     Render(render::RenderArgs),
+    /// Measure q and W from a recording: frames (PNG/JPEG + frames.csv), IMU.csv and a
+    /// calibration, one CSV row per frame.
+    Perceive(perceive::PerceiveArgs),
     /// List the built-in scenarios, or print one as TOML to start your own from.
     Scenarios {
         /// Print this built-in scenario's TOML instead of the list.
@@ -70,6 +74,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Land(args) => land::run_land(&args),
         Command::Render(args) => render::run_render(&args),
+        Command::Perceive(args) => perceive::run_perceive(&args),
         Command::Scenarios { name } => list_scenarios(name.as_deref()).map(|()| true),
     };
     match result {

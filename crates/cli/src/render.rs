@@ -148,5 +148,45 @@ pub fn write_run_frames(
         );
     }
     eprintln!();
+    // The frame list in the format `deckland perceive --frames` reads.
+    let mut list = String::from("t_s,file\n");
+    for k in 0..count {
+        list.push_str(&format!(
+            "{:?},frame_{k:05}.png\n",
+            k as f64 / scenario.camera.rate_hz
+        ));
+    }
+    let path = dir.join("frames.csv");
+    fs::write(&path, list).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Writes the run as a recording `deckland perceive` can read: `imu.csv` (a perfect IMU at
+/// the telemetry rate: body rates and attitude) and `camera.yaml` (the scenario's camera as
+/// ROS camera_info), next to `frames/`.
+pub fn write_recording(
+    out_dir: &Path,
+    scenario: &Scenario,
+    records: &[TelemetryRecord],
+) -> anyhow::Result<()> {
+    let mut imu = String::from("t_s,gyro_x_rps,gyro_y_rps,gyro_z_rps,qw,qx,qy,qz\n");
+    for r in records {
+        // ZYX Euler angles: nalgebra's (roll, pitch, yaw) builds Rz(ψ) Ry(θ) Rx(φ).
+        let q = nalgebra::UnitQuaternion::from_euler_angles(r.roll_rad, r.pitch_rad, r.yaw_rad);
+        imu.push_str(&format!(
+            "{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?}\n",
+            r.time_s, r.rate_p_radps, r.rate_q_radps, r.rate_r_radps, q.w, q.i, q.j, q.k
+        ));
+    }
+    let path = out_dir.join("imu.csv");
+    fs::write(&path, imu).with_context(|| format!("cannot write {}", path.display()))?;
+    let calibration = deckland_vision::camera::CameraCalibration {
+        intrinsics: *scenario.camera.model.intrinsics(),
+        distortion: *scenario.camera.model.distortion(),
+        camera_name: Some("deckland_sim".to_string()),
+    };
+    let path = out_dir.join("camera.yaml");
+    fs::write(&path, calibration.to_camera_info_yaml())
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

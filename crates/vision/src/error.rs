@@ -31,4 +31,20 @@ pub enum VisionError {
         /// What is allowed.
         allowed: &'static str,
     },
+    /// A frame's size differs from the calibration's.
+    #[error("frame is {}×{} px, the calibration is {}×{} px", actual.0, actual.1, expected.0, expected.1)]
+    FrameSize {
+        /// The calibration's (width, height).
+        expected: (usize, usize),
+        /// The frame's.
+        actual: (usize, usize),
+    },
+    /// A frame's buffer length does not match its size.
+    #[error("frame buffer holds {actual} bytes, {expected} expected")]
+    FrameBuffer {
+        /// Bytes expected.
+        expected: usize,
+        /// Bytes given.
+        actual: usize,
+    },
 }

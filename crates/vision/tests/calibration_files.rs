@@ -219,3 +219,11 @@ fn tag36h11_patterns_match_opencvs_images_turned_half_a_turn() {
         }
     }
 }
+
+#[test]
+fn written_camera_info_reads_back_to_the_same_calibration() {
+    let original = CameraCalibration::from_camera_info_yaml(&data("ros_camera_info.yaml")).unwrap();
+    let text = original.to_camera_info_yaml();
+    let back = CameraCalibration::from_camera_info_yaml(&text).unwrap();
+    assert_eq!(back, original, "{text}");
+}

@@ -21,4 +21,6 @@ mod truth;
 pub use frames::{exposure_views, scenario_renderer, view_at};
 pub use render::{CameraView, RenderSettings, Renderer};
 pub use texture::{Addressing, MipTexture};
-pub use truth::{FrameTruth, ViewRates, frame_truth, pixel_velocity, project_deck_point};
+pub use truth::{
+    FrameTruth, ViewRates, deck_point_at_pixel, frame_truth, pixel_velocity, project_deck_point,
+};

@@ -34,6 +34,11 @@ pub struct RenderSettings {
     pub brightness_gain: f64,
     /// Standard deviation of additive Gaussian sensor noise, as a fraction of full scale.
     pub noise_std: f64,
+    /// Added to every pixel's texture level of detail (levels): 0 filters texture exactly to
+    /// the pixel footprint; 0.25 (the default) blurs it a little, like a lens,
+    /// removing the detail near the pixel's Nyquist limit that no real camera resolves (and
+    /// that would otherwise make sub-pixel tracking depend on the texture's resampling).
+    pub lod_bias: f64,
 }
 
 impl Default for RenderSettings {
@@ -46,6 +51,7 @@ impl Default for RenderSettings {
             seed: 1,
             brightness_gain: 1.0,
             noise_std: 0.0,
+            lod_bias: 0.25,
         }
     }
 }
@@ -243,6 +249,7 @@ impl Renderer {
         let mut colours = [0u32; CHUNK];
         // The sea's level of detail is the deck's, shifted by the ratio of their texel sizes.
         let sea_lod_offset = fast_log2(self.deck_texel_m * inverse_sea_texel);
+        let lod_bias = self.settings.lod_bias as f32;
         let table = &self.rays;
         let rows = table.x.chunks(CHUNK).zip(table.y.chunks(CHUNK));
         for (chunk, ((ray_x, ray_y), footprint_scale)) in
@@ -284,7 +291,7 @@ impl Renderer {
                 deck_lanes.v[k] = (half.x - x) * inverse_deck_texel;
                 sea_lanes.u[k] = sea_origin.y + east * inverse_sea_texel;
                 sea_lanes.v[k] = sea_origin.x + north * inverse_sea_texel;
-                let lod = fast_log2(footprint * inverse_deck_texel);
+                let lod = fast_log2(footprint * inverse_deck_texel) + lod_bias;
                 deck_lanes.lod[k] = lod;
                 sea_lanes.lod[k] = lod + sea_lod_offset;
                 sky_index[k] = ((-dz).clamp(0.0, 1.0) * 64.0) as u8;

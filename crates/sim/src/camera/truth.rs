@@ -72,6 +72,37 @@ pub fn project_deck_point(
     model.project(&deck_point_in_camera(mount, view, point_in_deck_m))
 }
 
+/// The deck-plane point (deck frame, m) seen at `pixel`; `None` when its ray does not meet the
+/// deck plane in front of the camera or the camera is not above the deck.
+pub fn deck_point_at_pixel(
+    model: &CameraModel,
+    mount: &CameraMount,
+    view: &CameraView,
+    pixel: &Point2<f64>,
+) -> Option<Vector3<f64>> {
+    if !camera_above_deck(mount, view) {
+        return None;
+    }
+    let ray = model.pixel_to_ray(pixel)?;
+    let camera = view.body_position_in_world_m
+        + view
+            .world_from_body
+            .transform_vector(&mount.camera_position_in_body_m);
+    let direction = view
+        .world_from_body
+        .transform_vector(&mount.direction_in_body(&ray));
+    let deck_from_world = view.world_from_deck.inverse();
+    let (origin, direction) = (
+        deck_from_world.transform_vector(&(camera - view.deck_position_in_world_m)),
+        deck_from_world.transform_vector(&direction),
+    );
+    if direction.z <= 1e-9 {
+        return None;
+    }
+    let t = -origin.z / direction.z;
+    Some(origin + direction * t)
+}
+
 /// Where the landmarks and marker corners of `layout` appear in the frame of `view`.
 pub fn frame_truth(
     model: &CameraModel,

@@ -231,4 +231,31 @@ impl CameraCalibration {
     pub fn model(&self) -> Result<CameraModel, VisionError> {
         CameraModel::new(self.intrinsics, self.distortion)
     }
+
+    /// This calibration as ROS `camera_info` YAML (plumb_bob), the format
+    /// [`from_camera_info_yaml`](Self::from_camera_info_yaml) reads. Numbers are written in
+    /// full precision, so the text reads back to the same values.
+    pub fn to_camera_info_yaml(&self) -> String {
+        let k = &self.intrinsics;
+        let d = &self.distortion;
+        let name = self.camera_name.as_deref().unwrap_or("camera");
+        let name: String = name
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '-')
+            .collect();
+        format!(
+            "image_width: {w}\nimage_height: {h}\ncamera_name: {name}\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [{fx:?}, 0, {cx:?}, 0, {fy:?}, {cy:?}, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{k1:?}, {k2:?}, {p1:?}, {p2:?}, {k3:?}]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [{fx:?}, 0, {cx:?}, 0, 0, {fy:?}, {cy:?}, 0, 0, 0, 1, 0]\n",
+            w = k.width_px,
+            h = k.height_px,
+            fx = k.fx_px,
+            fy = k.fy_px,
+            cx = k.cx_px,
+            cy = k.cy_px,
+            k1 = d.k1,
+            k2 = d.k2,
+            p1 = d.p1,
+            p2 = d.p2,
+            k3 = d.k3,
+        )
+    }
 }

@@ -1,0 +1,224 @@
+//! Choosing the points to track: strong corners (Shi–Tomasi) spread over the image of the
+//! annulus `θ0 ≤ θ ≤ θ1` around the deck normal η.
+//!
+//! The annulus is the region of the paper's flow integral (section VI); on a camera that sees
+//! only part of it, it is clipped to the field of view. A grid of nodes every
+//! [`AnnulusGrid::step_px`] pixels carries each node's ray in the body frame (worked out once per
+//! camera), so the annulus test per frame is one dot product per node. Nodes are grouped into
+//! square cells sized so that the annulus holds about the requested number of cells; each cell
+//! offers its strongest candidate (the smallest eigenvalue of the gradient structure tensor,
+//! evaluated on pyramid level 1 around a few positions per node), and the strongest `count`
+//! offers are kept. One point per cell spreads the points over the annulus.
+
+use nalgebra::{Point2, Vector3};
+
+use crate::camera::{CameraModel, CameraMount};
+use crate::pyramid::Pyramid;
+
+/// Point selection settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SelectionParams {
+    /// Points wanted.
+    pub count: usize,
+    /// Inner half-angle of the annulus around η (rad).
+    pub inner_rad: f64,
+    /// Outer half-angle (rad).
+    pub outer_rad: f64,
+    /// Candidates weaker than this fraction of the strongest are dropped (as OpenCV's
+    /// `qualityLevel`). Small by default: the target's black-and-white tags are hundreds of
+    /// times stronger than deck texture that tracks perfectly well.
+    pub quality: f32,
+    /// Candidates weaker than this are dropped: the smallest eigenvalue per window pixel, in
+    /// (grey levels / px)² of level 1.
+    pub min_strength: f32,
+    /// Points stay this far from the image border (px), so tracking windows start inside.
+    pub border_px: f64,
+}
+
+impl Default for SelectionParams {
+    /// 300 points over 15°–75°, as in the paper's Gazebo run.
+    fn default() -> Self {
+        Self {
+            count: 300,
+            inner_rad: 15f64.to_radians(),
+            outer_rad: 75f64.to_radians(),
+            quality: 1e-4,
+            min_strength: 0.5,
+            border_px: 12.0,
+        }
+    }
+}
+
+/// The candidate grid of one camera.
+#[derive(Debug, Clone)]
+pub struct AnnulusGrid {
+    step_px: usize,
+    columns: usize,
+    rows: usize,
+    /// Unit ray of each node in the body frame; `None` outside the lens model or near the border.
+    rays_in_body: Vec<Option<Vector3<f64>>>,
+}
+
+impl AnnulusGrid {
+    /// The grid of nodes every `step_px` pixels (centred in each step) of `camera`.
+    pub fn new(camera: &CameraModel, mount: &CameraMount, step_px: usize, border_px: f64) -> Self {
+        let step_px = step_px.max(2);
+        let k = camera.intrinsics();
+        let (width, height) = (k.width_px as usize, k.height_px as usize);
+        let (columns, rows) = (width / step_px, height / step_px);
+        let mut rays_in_body = Vec::with_capacity(columns * rows);
+        for r in 0..rows {
+            for c in 0..columns {
+                let (u, v) = (
+                    (c * step_px + step_px / 2) as f64,
+                    (r * step_px + step_px / 2) as f64,
+                );
+                let inside = u >= border_px
+                    && v >= border_px
+                    && u <= width as f64 - 1.0 - border_px
+                    && v <= height as f64 - 1.0 - border_px;
+                let ray = camera
+                    .pixel_to_ray(&Point2::new(u, v))
+                    .filter(|_| inside)
+                    .map(|ray| mount.direction_in_body(&ray));
+                rays_in_body.push(ray);
+            }
+        }
+        Self {
+            step_px,
+            columns,
+            rows,
+            rays_in_body,
+        }
+    }
+
+    /// Node spacing (px).
+    pub fn step_px(&self) -> usize {
+        self.step_px
+    }
+}
+
+/// Reusable buffers of the selection.
+#[derive(Debug, Clone, Default)]
+pub struct SelectionScratch {
+    in_annulus: Vec<bool>,
+    offers: Vec<(f32, Point2<f32>)>,
+}
+
+/// Smallest eigenvalue of the structure tensor summed over a 3 × 3 window of level-1 gradients
+/// centred on `(u, v)` (level-1 pixels, inside the image by at least one pixel).
+fn corner_strength(pyramid: &Pyramid, u: usize, v: usize) -> f32 {
+    let (gu, gv) = (pyramid.gradient_u(1), pyramid.gradient_v(1));
+    let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
+    for y in v - 1..=v + 1 {
+        let (ru, rv) = (&gu.row(y)[u - 1..=u + 1], &gv.row(y)[u - 1..=u + 1]);
+        for (&x, &y) in ru.iter().zip(rv) {
+            a += x * x;
+            b += x * y;
+            c += y * y;
+        }
+    }
+    // Per window pixel, so the threshold does not depend on the window.
+    0.5 * (a + c - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / 9.0
+}
+
+/// Selects up to `params.count` points (level-0 pixels) of the frame whose pyramid is
+/// `pyramid` (at least two levels), inside the annulus around `eta_in_body`, into `out`.
+pub fn select_points(
+    params: &SelectionParams,
+    grid: &AnnulusGrid,
+    eta_in_body: &Vector3<f64>,
+    pyramid: &Pyramid,
+    out: &mut Vec<Point2<f32>>,
+    scratch: &mut SelectionScratch,
+) {
+    out.clear();
+    if pyramid.level_count() < 2 || params.count == 0 {
+        return;
+    }
+    let eta = eta_in_body.normalize();
+    let (cos_inner, cos_outer) = (params.inner_rad.cos(), params.outer_rad.cos());
+    scratch.in_annulus.clear();
+    scratch
+        .in_annulus
+        .extend(grid.rays_in_body.iter().map(|ray| {
+            ray.is_some_and(|r| {
+                let c = r.dot(&eta);
+                c >= cos_outer && c <= cos_inner
+            })
+        }));
+    let inside = scratch.in_annulus.iter().filter(|&&a| a).count();
+    if inside == 0 {
+        return;
+    }
+    // Cells of `cell × cell` nodes: about `count` of them cover the annulus.
+    let cell = ((inside as f64 / params.count as f64).sqrt().floor() as usize).max(1);
+    let level1 = pyramid.level(1);
+    let (w1, h1) = (level1.width(), level1.height());
+    let half_step = grid.step_px / 2;
+    scratch.offers.clear();
+    for cell_row in (0..grid.rows).step_by(cell) {
+        for cell_column in (0..grid.columns).step_by(cell) {
+            let mut best: Option<(f32, Point2<f32>)> = None;
+            for r in cell_row..(cell_row + cell).min(grid.rows) {
+                for c in cell_column..(cell_column + cell).min(grid.columns) {
+                    if !scratch.in_annulus[r * grid.columns + c] {
+                        continue;
+                    }
+                    // The node and three neighbours half a step away, at level 1.
+                    let (u0, v0) = (c * grid.step_px, r * grid.step_px);
+                    for (du, dv) in [
+                        (0, 0),
+                        (half_step, 0),
+                        (0, half_step),
+                        (half_step, half_step),
+                    ] {
+                        let (u, v) = ((u0 + du + half_step / 2) / 2, (v0 + dv + half_step / 2) / 2);
+                        if u < 1 || v < 1 || u + 1 >= w1 || v + 1 >= h1 {
+                            continue;
+                        }
+                        let strength = corner_strength(pyramid, u, v);
+                        if best.is_none_or(|(s, _)| strength > s) {
+                            best = Some((strength, Point2::new(2.0 * u as f32, 2.0 * v as f32)));
+                        }
+                    }
+                }
+            }
+            scratch.offers.extend(best);
+        }
+    }
+    let strongest = scratch
+        .offers
+        .iter()
+        .map(|(s, _)| *s)
+        .fold(0.0f32, f32::max);
+    if strongest <= 0.0 {
+        return;
+    }
+    let floor = (params.quality * strongest).max(params.min_strength);
+    scratch.offers.retain(|(s, _)| *s >= floor);
+    // Strongest first; ties broken by position so the choice is deterministic.
+    scratch.offers.sort_unstable_by(|a, b| {
+        b.0.total_cmp(&a.0)
+            .then(a.1.y.total_cmp(&b.1.y))
+            .then(a.1.x.total_cmp(&b.1.x))
+    });
+    let border = params.border_px as f32;
+    let (w0, h0) = (
+        pyramid.level(0).width() as f32,
+        pyramid.level(0).height() as f32,
+    );
+    out.extend(
+        scratch
+            .offers
+            .iter()
+            .map(|(_, p)| *p)
+            .filter(|p| {
+                p.x >= border
+                    && p.y >= border
+                    && p.x <= w0 - 1.0 - border
+                    && p.y <= h0 - 1.0 - border
+            })
+            .take(params.count),
+    );
+}

@@ -1,0 +1,547 @@
+//! Pyramidal Lucas–Kanade point tracking (Bouguet's formulation, as in OpenCV's
+//! `calcOpticalFlowPyrLK`).
+//!
+//! For each point, from the coarsest level down: the template window around the point in the
+//! previous frame (intensities and gradients, bilinearly interpolated) gives the 2 × 2 structure
+//! matrix `G`; Gauss–Newton steps `δ = G⁻¹ Σ (I − J) ∇I` move the estimate in the next frame
+//! until `|δ|` falls below ε or the iterations run out; the displacement found seeds the next
+//! finer level (doubled). Pixel coordinates follow OpenCV (centres at integers), so results are
+//! comparable point for point.
+//!
+//! A point is rejected when its window has too little texture (the smallest eigenvalue of `G`
+//! per window pixel, in (grey levels / px)², below [`LkParams::min_eigenvalue`]), when it leaves
+//! the image, or, with the forward–backward check on, when tracking back does not return to
+//! where it started. All buffers live in [`LkScratch`] and the caller's vectors: a frame's
+//! tracking allocates nothing once they have grown.
+
+use nalgebra::Point2;
+
+use crate::image::Plane;
+use crate::pyramid::Pyramid;
+
+/// Tracker settings. The defaults are OpenCV's usual ones: 21 × 21 window, 3 levels (OpenCV's
+/// `maxLevel = 2`), 30 iterations, ε = 0.01 px.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LkParams {
+    /// Window side (px, odd).
+    pub window_px: usize,
+    /// Pyramid levels, the frame itself included.
+    pub levels: usize,
+    /// Gauss–Newton iterations per level, at most.
+    pub max_iterations: usize,
+    /// Stop when a step is shorter than this (px).
+    pub epsilon_px: f32,
+    /// Smallest eigenvalue of `G` divided by the window's pixel count, in (grey levels / px)²,
+    /// below which a point is rejected. 0.1 corresponds to OpenCV's `minEigThreshold = 1e-4`.
+    pub min_eigenvalue: f32,
+    /// Forward–backward check: reject a point whose backward track misses its start by more
+    /// than this (px). `None`: no check.
+    pub forward_backward_px: Option<f32>,
+}
+
+impl Default for LkParams {
+    fn default() -> Self {
+        Self {
+            window_px: 21,
+            levels: 3,
+            max_iterations: 30,
+            epsilon_px: 0.01,
+            min_eigenvalue: 0.1,
+            forward_backward_px: None,
+        }
+    }
+}
+
+/// The outcome for one point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TrackStatus {
+    /// Tracked; the position is valid.
+    Tracked,
+    /// Too little texture in the window.
+    LowTexture,
+    /// The window left the image.
+    OutOfImage,
+    /// Tracking back did not return to the start.
+    ForwardBackward,
+}
+
+/// Scratch buffers of the tracker.
+#[derive(Debug, Clone, Default)]
+pub struct LkScratch {
+    /// Template intensities and gradients, one window each.
+    template: Vec<f32>,
+    template_u: Vec<f32>,
+    template_v: Vec<f32>,
+    backward: Vec<Point2<f32>>,
+    backward_status: Vec<TrackStatus>,
+}
+
+/// Bilinear weights and the integer corner of a window whose top-left sample is at `origin`.
+#[inline]
+fn corner_and_weights(origin: Point2<f32>) -> ((isize, isize), [f32; 4]) {
+    let (x0, y0) = (origin.x.floor(), origin.y.floor());
+    let (a, b) = (origin.x - x0, origin.y - y0);
+    (
+        (x0 as isize, y0 as isize),
+        [(1.0 - a) * (1.0 - b), a * (1.0 - b), (1.0 - a) * b, a * b],
+    )
+}
+
+/// Window rows are stored padded to a multiple of this many samples (the vector width), the
+/// padding's gradients zero, so the inner loops run over whole vectors.
+const LANES: usize = 8;
+
+/// Padded row length of a window of `side` pixels.
+fn padded(side: usize) -> usize {
+    side.div_ceil(LANES) * LANES
+}
+
+/// Whether the `stride + 1` by `side + 1` samples a window reads lie inside `plane`.
+#[inline(always)]
+fn window_inside(plane: &Plane, corner: (isize, isize), stride: usize, side: usize) -> bool {
+    corner.0 >= 0
+        && corner.1 >= 0
+        && corner.0 + stride as isize + 1 <= plane.width() as isize
+        && corner.1 + side as isize + 1 <= plane.height() as isize
+}
+
+/// Fills `out` (`side` rows of `padded(side)`) with the window of `plane` at `corner`,
+/// weights `w`; the padding columns are sampled too (callers zero what must not count).
+#[inline(always)]
+fn sample_window(plane: &Plane, corner: (isize, isize), w: [f32; 4], side: usize, out: &mut [f32]) {
+    let stride = padded(side);
+    let inside = window_inside(plane, corner, stride, side);
+    for (i, out_row) in out.chunks_exact_mut(stride).enumerate().take(side) {
+        let y = corner.1 + i as isize;
+        if inside {
+            let (x0, y0) = (corner.0 as usize, y as usize);
+            let r0 = &plane.row(y0)[x0..x0 + stride + 1];
+            let r1 = &plane.row(y0 + 1)[x0..x0 + stride + 1];
+            for (c, out) in out_row.chunks_exact_mut(LANES).enumerate() {
+                let j = c * LANES;
+                let (Some(a0), Some(a1), Some(b0), Some(b1)) = (
+                    r0[j..].first_chunk::<LANES>(),
+                    r0[j + 1..].first_chunk::<LANES>(),
+                    r1[j..].first_chunk::<LANES>(),
+                    r1[j + 1..].first_chunk::<LANES>(),
+                ) else {
+                    continue;
+                };
+                for l in 0..LANES {
+                    out[l] = w[0] * a0[l] + w[1] * a1[l] + w[2] * b0[l] + w[3] * b1[l];
+                }
+            }
+        } else {
+            for (j, o) in out_row.iter_mut().enumerate() {
+                let x = corner.0 + j as isize;
+                *o = w[0] * plane.at_clamped(x, y)
+                    + w[1] * plane.at_clamped(x + 1, y)
+                    + w[2] * plane.at_clamped(x, y + 1)
+                    + w[3] * plane.at_clamped(x + 1, y + 1);
+            }
+        }
+    }
+}
+
+/// `Σ (J − I) I_u` and `Σ (J − I) I_v` over the window of `next` at `corner`, weights `w`
+/// (template rows padded, padding gradients zero).
+#[inline(always)]
+fn mismatch(
+    next: &Plane,
+    corner: (isize, isize),
+    w: [f32; 4],
+    side: usize,
+    template: &[f32],
+    template_u: &[f32],
+    template_v: &[f32],
+) -> (f32, f32) {
+    let stride = padded(side);
+    let inside = window_inside(next, corner, stride, side);
+    // LANES partial sums, kept in vector lanes.
+    let (mut su, mut sv) = ([0.0f32; LANES], [0.0f32; LANES]);
+    for i in 0..side {
+        let range = i * stride..(i + 1) * stride;
+        let (t, tu, tv) = (
+            &template[range.clone()],
+            &template_u[range.clone()],
+            &template_v[range],
+        );
+        let y = corner.1 + i as isize;
+        if inside {
+            let (x0, y0) = (corner.0 as usize, y as usize);
+            let r0 = &next.row(y0)[x0..x0 + stride + 1];
+            let r1 = &next.row(y0 + 1)[x0..x0 + stride + 1];
+            for c in 0..stride / LANES {
+                let j = c * LANES;
+                // Fixed-size views: one bounds check per vector, none per lane.
+                let (Some(a0), Some(a1), Some(b0), Some(b1), Some(tj), Some(uj), Some(vj)) = (
+                    r0[j..].first_chunk::<LANES>(),
+                    r0[j + 1..].first_chunk::<LANES>(),
+                    r1[j..].first_chunk::<LANES>(),
+                    r1[j + 1..].first_chunk::<LANES>(),
+                    t[j..].first_chunk::<LANES>(),
+                    tu[j..].first_chunk::<LANES>(),
+                    tv[j..].first_chunk::<LANES>(),
+                ) else {
+                    continue;
+                };
+                for l in 0..LANES {
+                    let j_value = w[0] * a0[l] + w[1] * a1[l] + w[2] * b0[l] + w[3] * b1[l];
+                    let diff = j_value - tj[l];
+                    su[l] += diff * uj[l];
+                    sv[l] += diff * vj[l];
+                }
+            }
+        } else {
+            for j in 0..stride {
+                let x = corner.0 + j as isize;
+                let j_value = w[0] * next.at_clamped(x, y)
+                    + w[1] * next.at_clamped(x + 1, y)
+                    + w[2] * next.at_clamped(x, y + 1)
+                    + w[3] * next.at_clamped(x + 1, y + 1);
+                let diff = j_value - t[j];
+                su[j % LANES] += diff * tu[j];
+                sv[j % LANES] += diff * tv[j];
+            }
+        }
+    }
+    (su.iter().sum(), sv.iter().sum())
+}
+
+/// Tracks `points` (previous frame, level-0 pixels) into the next frame. On return
+/// `tracked[i]` and `status[i]` belong to `points[i]`; `initial` optionally gives a guess of
+/// each point's position in the next frame (the previous position when `None`).
+pub fn track(
+    params: &LkParams,
+    previous: &Pyramid,
+    next: &Pyramid,
+    points: &[Point2<f32>],
+    initial: Option<&[Point2<f32>]>,
+    tracked: &mut Vec<Point2<f32>>,
+    status: &mut Vec<TrackStatus>,
+    scratch: &mut LkScratch,
+) {
+    crate::simd::with_wide_vectors(
+        #[inline(always)]
+        || {
+            track_one_way(
+                params, previous, next, points, initial, tracked, status, scratch,
+            )
+        },
+    );
+    let Some(limit) = params.forward_backward_px else {
+        return;
+    };
+    let mut backward = std::mem::take(&mut scratch.backward);
+    let mut backward_status = std::mem::take(&mut scratch.backward_status);
+    crate::simd::with_wide_vectors(
+        #[inline(always)]
+        || {
+            track_one_way(
+                params,
+                next,
+                previous,
+                tracked,
+                Some(points),
+                &mut backward,
+                &mut backward_status,
+                scratch,
+            )
+        },
+    );
+    for (((s, back), back_status), start) in status
+        .iter_mut()
+        .zip(&backward)
+        .zip(&backward_status)
+        .zip(points)
+    {
+        if *s == TrackStatus::Tracked
+            && (*back_status != TrackStatus::Tracked || (back - start).norm() > limit)
+        {
+            *s = TrackStatus::ForwardBackward;
+        }
+    }
+    scratch.backward = backward;
+    scratch.backward_status = backward_status;
+}
+
+#[inline(always)]
+fn track_one_way(
+    params: &LkParams,
+    previous: &Pyramid,
+    next: &Pyramid,
+    points: &[Point2<f32>],
+    initial: Option<&[Point2<f32>]>,
+    tracked: &mut Vec<Point2<f32>>,
+    status: &mut Vec<TrackStatus>,
+    scratch: &mut LkScratch,
+) {
+    tracked.clear();
+    status.clear();
+    let side = params.window_px.max(3) | 1;
+    let half = ((side - 1) / 2) as f32;
+    let area = (side * side) as f32;
+    let stride = padded(side);
+    scratch.template.resize(side * stride, 0.0);
+    scratch.template_u.resize(side * stride, 0.0);
+    scratch.template_v.resize(side * stride, 0.0);
+    let levels = params
+        .levels
+        .max(1)
+        .min(previous.level_count())
+        .min(next.level_count());
+    for (index, &point) in points.iter().enumerate() {
+        let start = initial.and_then(|g| g.get(index)).copied().unwrap_or(point);
+        let top_scale = 1.0 / (1u32 << (levels - 1)) as f32;
+        // Displacement guess at the current level.
+        let mut displacement = (start - point) * top_scale;
+        let mut outcome = TrackStatus::Tracked;
+        for level in (0..levels).rev() {
+            let scale = 1.0 / (1u32 << level) as f32;
+            let here = Point2::from(point.coords * scale);
+            let (image, gu, gv) = (
+                previous.level(level),
+                previous.gradient_u(level),
+                previous.gradient_v(level),
+            );
+            let (corner, w) = corner_and_weights(here - nalgebra::Vector2::repeat(half));
+            let (width, height) = (image.width() as isize, image.height() as isize);
+            if corner.0 < -(side as isize)
+                || corner.0 >= width
+                || corner.1 < -(side as isize)
+                || corner.1 >= height
+            {
+                if level == 0 {
+                    outcome = TrackStatus::OutOfImage;
+                }
+                break;
+            }
+            sample_window(image, corner, w, side, &mut scratch.template);
+            sample_window(gu, corner, w, side, &mut scratch.template_u);
+            sample_window(gv, corner, w, side, &mut scratch.template_v);
+            // The padding columns must not count.
+            for row in 0..side {
+                for j in side..stride {
+                    scratch.template_u[row * stride + j] = 0.0;
+                    scratch.template_v[row * stride + j] = 0.0;
+                }
+            }
+            let (mut a11, mut a12, mut a22) = (0.0f32, 0.0f32, 0.0f32);
+            for (&iu, &iv) in scratch.template_u.iter().zip(&scratch.template_v) {
+                a11 += iu * iu;
+                a12 += iu * iv;
+                a22 += iv * iv;
+            }
+            let det = a11 * a22 - a12 * a12;
+            let min_eigenvalue =
+                (a11 + a22 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * area);
+            if min_eigenvalue < params.min_eigenvalue || det < f32::EPSILON {
+                if level == 0 {
+                    outcome = TrackStatus::LowTexture;
+                }
+                // Keep the guess and try the finer level.
+                if level > 0 {
+                    displacement *= 2.0;
+                }
+                continue;
+            }
+            let inverse_det = 1.0 / det;
+            let mut estimate = here + displacement;
+            let mut previous_step = nalgebra::Vector2::zeros();
+            for iteration in 0..params.max_iterations {
+                let (corner, w) = corner_and_weights(estimate - nalgebra::Vector2::repeat(half));
+                let next_image = next.level(level);
+                if corner.0 < -(side as isize)
+                    || corner.0 >= next_image.width() as isize
+                    || corner.1 < -(side as isize)
+                    || corner.1 >= next_image.height() as isize
+                {
+                    if level == 0 {
+                        outcome = TrackStatus::OutOfImage;
+                    }
+                    break;
+                }
+                let (bu, bv) = mismatch(
+                    next_image,
+                    corner,
+                    w,
+                    side,
+                    &scratch.template,
+                    &scratch.template_u,
+                    &scratch.template_v,
+                );
+                let step = nalgebra::Vector2::new(
+                    (a12 * bv - a22 * bu) * inverse_det,
+                    (a12 * bu - a11 * bv) * inverse_det,
+                );
+                estimate += step;
+                if step.norm_squared() <= params.epsilon_px * params.epsilon_px {
+                    break;
+                }
+                // An estimate bouncing between two positions: settle halfway.
+                if iteration > 0 && (step + previous_step).norm() < 0.01 {
+                    estimate -= step * 0.5;
+                    break;
+                }
+                previous_step = step;
+            }
+            displacement = estimate - here;
+            if outcome == TrackStatus::OutOfImage {
+                break;
+            }
+            if level > 0 {
+                displacement *= 2.0;
+            }
+        }
+        tracked.push(point + displacement);
+        status.push(outcome);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::GrayImageRef;
+
+    /// A smooth textured image, shifted by `(du, dv)`: pixel (u, v) shows f(u − du, v − dv).
+    fn textured(width: usize, height: usize, du: f64, dv: f64) -> Vec<u8> {
+        (0..width * height)
+            .map(|i| {
+                let (u, v) = ((i % width) as f64 - du, (i / width) as f64 - dv);
+                let f = 128.0
+                    + 40.0 * (0.21 * u + 0.05 * v).sin()
+                    + 35.0 * (0.07 * u - 0.23 * v).cos()
+                    + 25.0 * (0.13 * u + 0.17 * v + 1.0).sin() * (0.05 * v).cos();
+                f.round().clamp(0.0, 255.0) as u8
+            })
+            .collect()
+    }
+
+    fn pyramid(pixels: &[u8], width: usize, height: usize) -> Pyramid {
+        let mut p = Pyramid::default();
+        p.build(
+            &GrayImageRef {
+                width,
+                height,
+                pixels,
+            },
+            3,
+        );
+        p
+    }
+
+    #[test]
+    fn known_shifts_are_recovered_to_a_few_hundredths_of_a_pixel() {
+        let (w, h) = (200, 160);
+        let before = pyramid(&textured(w, h, 0.0, 0.0), w, h);
+        let points: Vec<Point2<f32>> = (0..6)
+            .flat_map(|i| {
+                (0..5).map(move |j| Point2::new(40.0 + 24.0 * i as f32, 30.0 + 24.0 * j as f32))
+            })
+            .collect();
+        let (mut tracked, mut status, mut scratch) = (Vec::new(), Vec::new(), LkScratch::default());
+        for (du, dv) in [(0.3, -0.2), (2.6, 1.4), (-6.3, 4.1), (9.0, -7.5)] {
+            let after = pyramid(&textured(w, h, du, dv), w, h);
+            track(
+                &LkParams::default(),
+                &before,
+                &after,
+                &points,
+                None,
+                &mut tracked,
+                &mut status,
+                &mut scratch,
+            );
+            for ((p, t), s) in points.iter().zip(&tracked).zip(&status) {
+                assert_eq!(*s, TrackStatus::Tracked, "shift ({du}, {dv}) at {p:?}");
+                let error = ((t.x - p.x) as f64 - du).hypot((t.y - p.y) as f64 - dv);
+                // 8-bit rounding of the images limits the accuracy.
+                assert!(error < 0.03, "shift ({du}, {dv}) at {p:?}: error {error}");
+            }
+        }
+    }
+
+    #[test]
+    fn flat_windows_and_points_leaving_the_image_are_rejected() {
+        let (w, h) = (120, 100);
+        let mut flat = textured(w, h, 0.0, 0.0);
+        // A flat patch around (30, 30).
+        for v in 10..50 {
+            for u in 10..50 {
+                flat[v * w + u] = 90;
+            }
+        }
+        let before = pyramid(&flat, w, h);
+        let after = pyramid(&flat, w, h);
+        let points = [Point2::new(30.0, 30.0), Point2::new(80.0, 60.0)];
+        let (mut tracked, mut status, mut scratch) = (Vec::new(), Vec::new(), LkScratch::default());
+        track(
+            &LkParams::default(),
+            &before,
+            &after,
+            &points,
+            None,
+            &mut tracked,
+            &mut status,
+            &mut scratch,
+        );
+        assert_eq!(status, [TrackStatus::LowTexture, TrackStatus::Tracked]);
+        // Far off the image: out.
+        let guess = [Point2::new(30.0, 30.0), Point2::new(80.0 + 500.0, 60.0)];
+        track(
+            &LkParams::default(),
+            &before,
+            &after,
+            &points,
+            Some(&guess),
+            &mut tracked,
+            &mut status,
+            &mut scratch,
+        );
+        assert_eq!(status[1], TrackStatus::OutOfImage);
+    }
+
+    #[test]
+    fn forward_backward_check_flags_a_track_into_an_occluded_patch() {
+        let (w, h) = (160, 120);
+        let before_pixels = textured(w, h, 0.0, 0.0);
+        let mut after_pixels = textured(w, h, 1.5, 0.5);
+        // Something new covers the area around (100, 60) in the next frame.
+        for v in 45..75 {
+            for u in 85..115 {
+                after_pixels[v * w + u] = ((u * 37 + v * 91) % 200) as u8;
+            }
+        }
+        let (before, after) = (pyramid(&before_pixels, w, h), pyramid(&after_pixels, w, h));
+        let points = [Point2::new(40.0, 40.0), Point2::new(100.0, 60.0)];
+        let params = LkParams {
+            forward_backward_px: Some(0.5),
+            ..LkParams::default()
+        };
+        let (mut tracked, mut status, mut scratch) = (Vec::new(), Vec::new(), LkScratch::default());
+        track(
+            &params,
+            &before,
+            &after,
+            &points,
+            None,
+            &mut tracked,
+            &mut status,
+            &mut scratch,
+        );
+        assert_eq!(status[0], TrackStatus::Tracked);
+        assert_eq!(status[1], TrackStatus::ForwardBackward);
+        // Without the check the same point passes as tracked.
+        track(
+            &LkParams::default(),
+            &before,
+            &after,
+            &points,
+            None,
+            &mut tracked,
+            &mut status,
+            &mut scratch,
+        );
+        assert_eq!(status[1], TrackStatus::Tracked);
+    }
+}

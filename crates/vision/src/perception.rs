@@ -1,0 +1,308 @@
+//! The per-frame measurement pipeline: an RGB frame and the IMU in, `q`, `W` and η out.
+//!
+//! Each frame: grey conversion and pyramid; the red square's corners → `q`; points chosen in the
+//! previous frame's annulus, tracked into this one (pyramidal Lucas–Kanade) → bearing pairs →
+//! `W`, stamped with this frame's time. η = Rᵀe3 comes from the IMU attitude (world NED,
+//! body FRD). What cannot be measured in a frame is `None`, with the reason.
+
+use nalgebra::{Point2, UnitQuaternion, Vector3};
+
+use crate::camera::{CameraModel, CameraMount};
+use crate::centroid::centroid_feature;
+use crate::error::VisionError;
+use crate::features::{AnnulusGrid, SelectionParams, SelectionScratch, select_points};
+use crate::flow::{BearingPair, FlowContext, FlowEstimator, FlowScratch, estimate_w};
+use crate::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
+use crate::landmarks::{LandmarkConfig, LandmarkScratch, detect_red_square};
+use crate::lk::{LkParams, LkScratch, TrackStatus, track};
+use crate::pyramid::Pyramid;
+
+/// Pipeline settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PerceptionConfig {
+    /// Lucas–Kanade settings.
+    pub lk: LkParams,
+    /// Point selection settings.
+    pub selection: SelectionParams,
+    /// Red-square detection settings.
+    pub landmarks: LandmarkConfig,
+    /// Which estimator computes `W`.
+    pub estimator: FlowEstimator,
+    /// Subtract the gyro's rotation from the flow (the paper's derotation).
+    pub derotate: bool,
+    /// Fewest tracked points for a `W`.
+    pub min_tracked_points: usize,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            lk: LkParams::default(),
+            selection: SelectionParams::default(),
+            landmarks: LandmarkConfig::default(),
+            estimator: FlowEstimator::WeightedLeastSquares,
+            derotate: true,
+            min_tracked_points: 12,
+        }
+    }
+}
+
+/// The IMU's view of one frame time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuState {
+    /// Attitude at the frame's time (world NED from body FRD).
+    pub world_from_body: UnitQuaternion<f64>,
+    /// Gyro rate averaged over the interval since the previous frame (body, rad/s).
+    pub gyro_mean_in_body_radps: Vector3<f64>,
+}
+
+/// Why a value is missing from a frame's measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Missing {
+    /// No red square in the frame.
+    NoTarget,
+    /// Fewer than three corners of the square seen.
+    TooFewCorners,
+    /// The first frame of a sequence: no flow yet.
+    FirstFrame,
+    /// Too few points tracked.
+    TooFewTracks,
+    /// The tracked points do not determine `W`.
+    FlowUndetermined,
+}
+
+impl Missing {
+    /// A short name for summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::NoTarget => "no target",
+            Self::TooFewCorners => "fewer than 3 corners",
+            Self::FirstFrame => "first frame",
+            Self::TooFewTracks => "too few tracked points",
+            Self::FlowUndetermined => "flow undetermined",
+        }
+    }
+}
+
+/// One frame's measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameMeasurement {
+    /// The frame's time (s).
+    pub t_s: f64,
+    /// Centroid feature `q` (body frame), or why not.
+    pub q_in_body: Result<Vector3<f64>, Missing>,
+    /// Translational optical flow `W` (body frame, 1/s), or why not.
+    pub w_in_body_per_s: Result<Vector3<f64>, Missing>,
+    /// Deck normal in the body frame, from the IMU.
+    pub eta_in_body: Vector3<f64>,
+    /// Points tracked from the previous frame.
+    pub points_tracked: usize,
+    /// Corners of the red square seen.
+    pub landmarks_seen: usize,
+    /// The corners (cyclic slots; `None`: not in the image).
+    pub corners_px: [Option<Point2<f64>>; 4],
+    /// The estimator that computed `W`.
+    pub estimator: FlowEstimator,
+}
+
+struct PreviousFrame {
+    t_s: f64,
+    eta_in_body: Vector3<f64>,
+}
+
+/// The pipeline with its buffers: one per camera stream.
+pub struct Perception {
+    camera: CameraModel,
+    mount: CameraMount,
+    config: PerceptionConfig,
+    grid: AnnulusGrid,
+    pyramids: [Pyramid; 2],
+    /// Index of the current frame's pyramid.
+    current: usize,
+    previous: Option<PreviousFrame>,
+    gray: Vec<u8>,
+    points: Vec<Point2<f32>>,
+    tracked: Vec<Point2<f32>>,
+    status: Vec<TrackStatus>,
+    pairs: Vec<BearingPair>,
+    lk_scratch: LkScratch,
+    selection_scratch: SelectionScratch,
+    flow_scratch: FlowScratch,
+    landmark_scratch: LandmarkScratch,
+}
+
+impl Perception {
+    /// A pipeline for `camera` mounted by `mount`.
+    pub fn new(camera: CameraModel, mount: CameraMount, config: PerceptionConfig) -> Self {
+        let grid = AnnulusGrid::new(&camera, &mount, 8, config.selection.border_px);
+        Self {
+            camera,
+            mount,
+            config,
+            grid,
+            pyramids: [Pyramid::default(), Pyramid::default()],
+            current: 0,
+            previous: None,
+            gray: Vec::new(),
+            points: Vec::new(),
+            tracked: Vec::new(),
+            status: Vec::new(),
+            pairs: Vec::new(),
+            lk_scratch: LkScratch::default(),
+            selection_scratch: SelectionScratch::default(),
+            flow_scratch: FlowScratch::default(),
+            landmark_scratch: LandmarkScratch::default(),
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PerceptionConfig {
+        &self.config
+    }
+
+    /// Forgets the previous frame (after a gap or a corrupt frame): the next frame has no flow.
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
+    /// The points chosen in the previous frame and where they were tracked to in the last
+    /// processed frame, with their status.
+    pub fn tracks(&self) -> impl Iterator<Item = (Point2<f32>, Point2<f32>, TrackStatus)> + '_ {
+        self.points
+            .iter()
+            .zip(&self.tracked)
+            .zip(&self.status)
+            .map(|((a, b), s)| (*a, *b, *s))
+    }
+
+    /// Measures one frame taken at `t_s` (seconds, increasing).
+    pub fn process(
+        &mut self,
+        frame: &RgbImageRef,
+        t_s: f64,
+        imu: &ImuState,
+    ) -> Result<FrameMeasurement, VisionError> {
+        let k = self.camera.intrinsics();
+        let (width, height) = (k.width_px as usize, k.height_px as usize);
+        if frame.width != width || frame.height != height {
+            return Err(VisionError::FrameSize {
+                expected: (width, height),
+                actual: (frame.width, frame.height),
+            });
+        }
+        if frame.pixels.len() != 3 * width * height {
+            return Err(VisionError::FrameBuffer {
+                expected: 3 * width * height,
+                actual: frame.pixels.len(),
+            });
+        }
+        let eta = imu.world_from_body.inverse_transform_vector(&Vector3::z());
+
+        // q from the red square.
+        let square = detect_red_square(frame, &self.config.landmarks, &mut self.landmark_scratch)
+            .map_err(|e| VisionError::FrameBuffer {
+            expected: 3 * width * height,
+            actual: match e {
+                crate::landmarks::LandmarkError::BufferSize { actual, .. } => actual,
+            },
+        })?;
+        let corners_px = square.map_or([None; 4], |s| s.corners_px);
+        let landmarks_seen = corners_px.iter().filter(|c| c.is_some()).count();
+        let q = match square {
+            None => Err(Missing::NoTarget),
+            Some(_) => centroid_feature(&self.camera, &self.mount, &corners_px, &eta)
+                .ok_or(Missing::TooFewCorners),
+        };
+
+        // W from the flow between the previous frame and this one.
+        rgb_to_gray(frame, &mut self.gray);
+        let next = 1 - self.current;
+        self.pyramids[next].build(
+            &GrayImageRef {
+                width,
+                height,
+                pixels: &self.gray,
+            },
+            self.config.lk.levels.max(2),
+        );
+        let mut points_tracked = 0;
+        let w = match self.previous.take() {
+            None => {
+                self.points.clear();
+                self.tracked.clear();
+                self.status.clear();
+                Err(Missing::FirstFrame)
+            }
+            Some(previous) => {
+                let (before, after) = (&self.pyramids[self.current], &self.pyramids[next]);
+                select_points(
+                    &self.config.selection,
+                    &self.grid,
+                    &previous.eta_in_body,
+                    before,
+                    &mut self.points,
+                    &mut self.selection_scratch,
+                );
+                track(
+                    &self.config.lk,
+                    before,
+                    after,
+                    &self.points,
+                    None,
+                    &mut self.tracked,
+                    &mut self.status,
+                    &mut self.lk_scratch,
+                );
+                self.pairs.clear();
+                let bearing = |p: &Point2<f32>| {
+                    self.camera
+                        .pixel_to_ray(&Point2::new(f64::from(p.x), f64::from(p.y)))
+                        .map(|ray| self.mount.direction_in_body(&ray))
+                };
+                for ((a, b), s) in self.points.iter().zip(&self.tracked).zip(&self.status) {
+                    if *s != TrackStatus::Tracked {
+                        continue;
+                    }
+                    if let (Some(previous), Some(current)) = (bearing(a), bearing(b)) {
+                        self.pairs.push(BearingPair { previous, current });
+                    }
+                }
+                points_tracked = self.pairs.len();
+                let context = FlowContext {
+                    interval_s: t_s - previous.t_s,
+                    eta_in_body: (previous.eta_in_body + eta).normalize(),
+                    gyro_in_body_radps: self.config.derotate.then_some(imu.gyro_mean_in_body_radps),
+                    inner_rad: self.config.selection.inner_rad,
+                    outer_rad: self.config.selection.outer_rad,
+                };
+                if points_tracked < self.config.min_tracked_points {
+                    Err(Missing::TooFewTracks)
+                } else {
+                    estimate_w(
+                        self.config.estimator,
+                        &self.pairs,
+                        &context,
+                        &mut self.flow_scratch,
+                    )
+                    .map(|e| e.w_in_body_per_s)
+                    .ok_or(Missing::FlowUndetermined)
+                }
+            }
+        };
+        self.current = next;
+        self.previous = Some(PreviousFrame {
+            t_s,
+            eta_in_body: eta,
+        });
+        Ok(FrameMeasurement {
+            t_s,
+            q_in_body: q,
+            w_in_body_per_s: w,
+            eta_in_body: eta,
+            points_tracked,
+            landmarks_seen,
+            corners_px,
+            estimator: self.config.estimator,
+        })
+    }
+}
