@@ -337,7 +337,173 @@ fn land_with_frames_writes_one_png_per_camera_frame() {
     ]);
     // A 0.3 s run does not land (exit 3) but still writes its frames: t = 0, 1/30, …, 0.3 s.
     assert_eq!(output.status.code(), Some(3), "{}", stderr(&output));
-    let frames: Vec<_> = std::fs::read_dir(out.join("frames")).unwrap().collect();
-    assert_eq!(frames.len(), 10);
+    let pngs = std::fs::read_dir(out.join("frames"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "png")
+        })
+        .count();
+    assert_eq!(pngs, 10);
     assert!(out.join("frames").join("frame_00009.png").exists());
+    // With the frame list, the IMU and the calibration: a recording `perceive` reads.
+    let list = std::fs::read_to_string(out.join("frames").join("frames.csv")).unwrap();
+    assert_eq!(list.lines().count(), 11);
+    assert!(list.starts_with("t_s,file\n0.0,frame_00000.png\n"));
+    assert!(out.join("imu.csv").exists() && out.join("camera.yaml").exists());
+}
+
+/// A 0.5 s recording of the default scenario at 320 × 240.
+fn recording(dir: &Path) -> std::path::PathBuf {
+    let out = dir.join("rec");
+    let output = deckland(&[
+        "land",
+        "default",
+        "--no-plots",
+        "--frames",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "duration_s=0.5",
+        "--set",
+        "camera.width_px=320",
+        "--set",
+        "camera.height_px=240",
+        "--set",
+        "initial.height_m=3",
+    ]);
+    assert_eq!(output.status.code(), Some(3), "{}", stderr(&output));
+    out
+}
+
+fn perceive(rec: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "perceive".to_string(),
+        "--frames".into(),
+        rec.join("frames").to_str().unwrap().into(),
+        "--calib".into(),
+        rec.join("camera.yaml").to_str().unwrap().into(),
+        "--imu".into(),
+        rec.join("imu.csv").to_str().unwrap().into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    deckland(&refs)
+}
+
+#[test]
+fn perceive_measures_a_recording_one_row_per_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path());
+    let out = dir.path().join("m.csv");
+    let output = perceive(&rec, &["--out", out.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t_s,q_x,q_y,q_z,w_x,w_y,w_z,eta_x,eta_y,eta_z,points_tracked,landmarks_seen,estimator"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 16, "0.5 s at 30 frames/s");
+    // No flow in the first frame; then W in every frame, tracked from many points.
+    assert_eq!(rows[0][4], "NaN");
+    for row in &rows[1..] {
+        let w: f64 = row[4].parse().unwrap();
+        assert!(
+            w.is_finite() && row[10].parse::<usize>().unwrap() > 50,
+            "{row:?}"
+        );
+        assert_eq!(row[12], "wls");
+    }
+    assert!(
+        stderr(&output).contains("ms per frame"),
+        "{}",
+        stderr(&output)
+    );
+}
+
+#[test]
+fn perceive_rejects_bad_recordings_naming_the_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path());
+    let frames = rec.join("frames").join("frames.csv");
+    let imu = rec.join("imu.csv");
+    let original_frames = std::fs::read_to_string(&frames).unwrap();
+    let original_imu = std::fs::read_to_string(&imu).unwrap();
+    let out = dir.path().join("never.csv");
+    let check = |expected: &[&str]| {
+        let output = perceive(&rec, &["--out", out.to_str().unwrap()]);
+        assert_eq!(output.status.code(), Some(2), "{}", stderr(&output));
+        for e in expected {
+            assert!(
+                stderr(&output).contains(e),
+                "`{e}` not in: {}",
+                stderr(&output)
+            );
+        }
+        assert!(!out.exists(), "nothing is written on bad input");
+    };
+    // A malformed frame row, a missing image, times that do not increase.
+    std::fs::write(
+        &frames,
+        original_frames.replacen("0.0,frame_00000.png", "zero,frame_00000.png", 1),
+    )
+    .unwrap();
+    check(&["frames.csv: line 2", "t_s"]);
+    std::fs::write(
+        &frames,
+        original_frames.replacen("frame_00003.png", "missing.png", 1),
+    )
+    .unwrap();
+    check(&["frames.csv: line 5", "missing.png"]);
+    std::fs::write(&frames, format!("{original_frames}0.1,frame_00001.png\n")).unwrap();
+    check(&["line 18", "increase"]);
+    // A frame after the IMU's last sample.
+    std::fs::write(&frames, format!("{original_frames}9.0,frame_00001.png\n")).unwrap();
+    check(&["frames.csv: line 18", "outside the IMU"]);
+    std::fs::write(&frames, &original_frames).unwrap();
+    // A malformed IMU row.
+    let mut lines: Vec<String> = original_imu.lines().map(String::from).collect();
+    lines[4] = lines[4].replacen(',', ",x", 1);
+    std::fs::write(&imu, lines.join("\n")).unwrap();
+    check(&["imu.csv: line 5", "gyro_x_rps"]);
+    std::fs::write(&imu, &original_imu).unwrap();
+    // An image whose size differs from the calibration.
+    let frame = rec.join("frames").join("frame_00002.png");
+    image::RgbImage::new(100, 80).save(&frame).unwrap();
+    check(&["frame_00002.png is 100×80 px", "320×240"]);
+    // A bad mount.
+    let output = perceive(&rec, &["--out", out.to_str().unwrap(), "--mount", "1,2"]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("--mount"));
+}
+
+#[test]
+fn a_corrupt_frame_gives_a_nan_row_and_a_warning_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path());
+    std::fs::write(rec.join("frames").join("frame_00005.png"), b"not a png").unwrap();
+    let out = dir.path().join("m.csv");
+    let output = perceive(&rec, &["--out", out.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+    assert!(stderr(&output).contains("warning") && stderr(&output).contains("frame_00005.png"));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 16);
+    assert!(rows[5].contains("NaN,NaN,NaN,NaN,NaN,NaN"), "{}", rows[5]);
+    // The frame after it starts the flow afresh; the one after that has W again.
+    assert!(rows[6].split(',').nth(4) == Some("NaN"));
+    assert!(
+        rows[7]
+            .split(',')
+            .nth(4)
+            .unwrap()
+            .parse::<f64>()
+            .unwrap()
+            .is_finite()
+    );
 }

@@ -74,6 +74,8 @@ pub struct LkScratch {
     template_v: Vec<f32>,
     backward: Vec<Point2<f32>>,
     backward_status: Vec<TrackStatus>,
+    /// Samples of a window that crosses the image border.
+    patch: Vec<f32>,
 }
 
 /// Bilinear weights and the integer corner of a window whose top-left sample is at `origin`.
@@ -96,59 +98,88 @@ fn padded(side: usize) -> usize {
     side.div_ceil(LANES) * LANES
 }
 
-/// Whether the `stride + 1` by `side + 1` samples a window reads lie inside `plane`.
-#[inline(always)]
-fn window_inside(plane: &Plane, corner: (isize, isize), stride: usize, side: usize) -> bool {
-    corner.0 >= 0
-        && corner.1 >= 0
-        && corner.0 + stride as isize + 1 <= plane.width() as isize
-        && corner.1 + side as isize + 1 <= plane.height() as isize
+/// The samples a window reads: `(stride + 1) × (side + 1)` of them from `origin`, rows
+/// `row_stride` apart in `data`.
+struct Region<'a> {
+    data: &'a [f32],
+    origin: usize,
+    row_stride: usize,
 }
 
-/// Fills `out` (`side` rows of `padded(side)`) with the window of `plane` at `corner`,
-/// weights `w`; the padding columns are sampled too (callers zero what must not count).
+/// The region of `plane` a window with top-left integer corner `corner` reads: the plane itself
+/// when the window lies inside, otherwise a copy into `patch` with the border replicated (so
+/// windows across the border cost one copy, not a clamp per tap).
 #[inline(always)]
-fn sample_window(plane: &Plane, corner: (isize, isize), w: [f32; 4], side: usize, out: &mut [f32]) {
+fn region<'a>(
+    plane: &'a Plane,
+    corner: (isize, isize),
+    side: usize,
+    patch: &'a mut Vec<f32>,
+) -> Region<'a> {
+    let (columns, rows) = (padded(side) + 1, side + 1);
+    let (width, height) = (plane.width() as isize, plane.height() as isize);
+    let inside = corner.0 >= 0
+        && corner.1 >= 0
+        && corner.0 + columns as isize <= width
+        && corner.1 + rows as isize <= height;
+    if inside {
+        return Region {
+            data: plane.data(),
+            origin: corner.1 as usize * plane.width() + corner.0 as usize,
+            row_stride: plane.width(),
+        };
+    }
+    patch.clear();
+    for i in 0..rows as isize {
+        let row = plane.row((corner.1 + i).clamp(0, height - 1) as usize);
+        patch.extend(
+            (0..columns as isize).map(|j| row[(corner.0 + j).clamp(0, width - 1) as usize]),
+        );
+    }
+    Region {
+        data: patch,
+        origin: 0,
+        row_stride: columns,
+    }
+}
+
+impl Region<'_> {
+    /// Rows `i` and `i + 1` of the region, `stride + 1` samples each.
+    #[inline(always)]
+    fn rows(&self, i: usize, stride: usize) -> (&[f32], &[f32]) {
+        let start = self.origin + i * self.row_stride;
+        let next = start + self.row_stride;
+        (
+            &self.data[start..start + stride + 1],
+            &self.data[next..next + stride + 1],
+        )
+    }
+}
+
+/// Fills `out` (`side` rows of `padded(side)`) with the bilinear window of `region`, weights
+/// `w`; the padding columns are sampled too (callers zero what must not count).
+#[inline(never)]
+fn sample_window(region: &Region, w: [f32; 4], side: usize, out: &mut [f32]) {
     let stride = padded(side);
-    let inside = window_inside(plane, corner, stride, side);
     for (i, out_row) in out.chunks_exact_mut(stride).enumerate().take(side) {
-        let y = corner.1 + i as isize;
-        if inside {
-            let (x0, y0) = (corner.0 as usize, y as usize);
-            let r0 = &plane.row(y0)[x0..x0 + stride + 1];
-            let r1 = &plane.row(y0 + 1)[x0..x0 + stride + 1];
-            for (c, out) in out_row.chunks_exact_mut(LANES).enumerate() {
-                let j = c * LANES;
-                let (Some(a0), Some(a1), Some(b0), Some(b1)) = (
-                    r0[j..].first_chunk::<LANES>(),
-                    r0[j + 1..].first_chunk::<LANES>(),
-                    r1[j..].first_chunk::<LANES>(),
-                    r1[j + 1..].first_chunk::<LANES>(),
-                ) else {
-                    continue;
-                };
-                for l in 0..LANES {
-                    out[l] = w[0] * a0[l] + w[1] * a1[l] + w[2] * b0[l] + w[3] * b1[l];
-                }
-            }
-        } else {
-            for (j, o) in out_row.iter_mut().enumerate() {
-                let x = corner.0 + j as isize;
-                *o = w[0] * plane.at_clamped(x, y)
-                    + w[1] * plane.at_clamped(x + 1, y)
-                    + w[2] * plane.at_clamped(x, y + 1)
-                    + w[3] * plane.at_clamped(x + 1, y + 1);
-            }
+        let (r0, r1) = region.rows(i, stride);
+        // Zipped rows: no per-sample bounds checks, so the loop vectorises.
+        let taps = r0[..stride]
+            .iter()
+            .zip(&r0[1..])
+            .zip(&r1[..stride])
+            .zip(&r1[1..]);
+        for (o, (((a, b), c), d)) in out_row.iter_mut().zip(taps) {
+            *o = w[0] * a + w[1] * b + w[2] * c + w[3] * d;
         }
     }
 }
 
-/// `Σ (J − I) I_u` and `Σ (J − I) I_v` over the window of `next` at `corner`, weights `w`
-/// (template rows padded, padding gradients zero).
-#[inline(always)]
+/// `Σ (J − I) I_u` and `Σ (J − I) I_v` over the bilinear window of `region` (the next
+/// frame), weights `w`; template rows padded, padding gradients zero.
+#[inline(never)]
 fn mismatch(
-    next: &Plane,
-    corner: (isize, isize),
+    region: &Region,
     w: [f32; 4],
     side: usize,
     template: &[f32],
@@ -156,7 +187,6 @@ fn mismatch(
     template_v: &[f32],
 ) -> (f32, f32) {
     let stride = padded(side);
-    let inside = window_inside(next, corner, stride, side);
     // LANES partial sums, kept in vector lanes.
     let (mut su, mut sv) = ([0.0f32; LANES], [0.0f32; LANES]);
     for i in 0..side {
@@ -166,43 +196,33 @@ fn mismatch(
             &template_u[range.clone()],
             &template_v[range],
         );
-        let y = corner.1 + i as isize;
-        if inside {
-            let (x0, y0) = (corner.0 as usize, y as usize);
-            let r0 = &next.row(y0)[x0..x0 + stride + 1];
-            let r1 = &next.row(y0 + 1)[x0..x0 + stride + 1];
-            for c in 0..stride / LANES {
-                let j = c * LANES;
-                // Fixed-size views: one bounds check per vector, none per lane.
-                let (Some(a0), Some(a1), Some(b0), Some(b1), Some(tj), Some(uj), Some(vj)) = (
-                    r0[j..].first_chunk::<LANES>(),
-                    r0[j + 1..].first_chunk::<LANES>(),
-                    r1[j..].first_chunk::<LANES>(),
-                    r1[j + 1..].first_chunk::<LANES>(),
-                    t[j..].first_chunk::<LANES>(),
-                    tu[j..].first_chunk::<LANES>(),
-                    tv[j..].first_chunk::<LANES>(),
-                ) else {
-                    continue;
-                };
-                for l in 0..LANES {
-                    let j_value = w[0] * a0[l] + w[1] * a1[l] + w[2] * b0[l] + w[3] * b1[l];
-                    let diff = j_value - tj[l];
-                    su[l] += diff * uj[l];
-                    sv[l] += diff * vj[l];
-                }
+        let (r0, r1) = region.rows(i, stride);
+        // Per-row sums in registers, added to the totals once per row; fixed-size views so
+        // each vector takes one bounds check, and the lane loop vectorises.
+        let (mut ru, mut rv) = ([0.0f32; LANES], [0.0f32; LANES]);
+        for c in 0..stride / LANES {
+            let j = c * LANES;
+            let (Some(a0), Some(a1), Some(b0), Some(b1), Some(tj), Some(uj), Some(vj)) = (
+                r0[j..].first_chunk::<LANES>(),
+                r0[j + 1..].first_chunk::<LANES>(),
+                r1[j..].first_chunk::<LANES>(),
+                r1[j + 1..].first_chunk::<LANES>(),
+                t[j..].first_chunk::<LANES>(),
+                tu[j..].first_chunk::<LANES>(),
+                tv[j..].first_chunk::<LANES>(),
+            ) else {
+                continue;
+            };
+            for l in 0..LANES {
+                let j_value = w[0] * a0[l] + w[1] * a1[l] + w[2] * b0[l] + w[3] * b1[l];
+                let diff = j_value - tj[l];
+                ru[l] += diff * uj[l];
+                rv[l] += diff * vj[l];
             }
-        } else {
-            for j in 0..stride {
-                let x = corner.0 + j as isize;
-                let j_value = w[0] * next.at_clamped(x, y)
-                    + w[1] * next.at_clamped(x + 1, y)
-                    + w[2] * next.at_clamped(x, y + 1)
-                    + w[3] * next.at_clamped(x + 1, y + 1);
-                let diff = j_value - t[j];
-                su[j % LANES] += diff * tu[j];
-                sv[j % LANES] += diff * tv[j];
-            }
+        }
+        for l in 0..LANES {
+            su[l] += ru[l];
+            sv[l] += rv[l];
         }
     }
     (su.iter().sum(), sv.iter().sum())
@@ -316,9 +336,25 @@ fn track_one_way(
                 }
                 break;
             }
-            sample_window(image, corner, w, side, &mut scratch.template);
-            sample_window(gu, corner, w, side, &mut scratch.template_u);
-            sample_window(gv, corner, w, side, &mut scratch.template_v);
+            let patch = &mut scratch.patch;
+            sample_window(
+                &region(image, corner, side, patch),
+                w,
+                side,
+                &mut scratch.template,
+            );
+            sample_window(
+                &region(gu, corner, side, patch),
+                w,
+                side,
+                &mut scratch.template_u,
+            );
+            sample_window(
+                &region(gv, corner, side, patch),
+                w,
+                side,
+                &mut scratch.template_v,
+            );
             // The padding columns must not count.
             for row in 0..side {
                 for j in side..stride {
@@ -326,12 +362,30 @@ fn track_one_way(
                     scratch.template_v[row * stride + j] = 0.0;
                 }
             }
-            let (mut a11, mut a12, mut a22) = (0.0f32, 0.0f32, 0.0f32);
-            for (&iu, &iv) in scratch.template_u.iter().zip(&scratch.template_v) {
-                a11 += iu * iu;
-                a12 += iu * iv;
-                a22 += iv * iv;
+            // Lane-wise partial sums: a float sum in one accumulator is a serial chain.
+            let (mut s11, mut s12, mut s22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+            let rows = scratch
+                .template_u
+                .chunks_exact(stride)
+                .zip(scratch.template_v.chunks_exact(stride));
+            for (row_u, row_v) in rows {
+                let (mut r11, mut r12, mut r22) =
+                    ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+                for (u, v) in row_u.chunks_exact(LANES).zip(row_v.chunks_exact(LANES)) {
+                    for l in 0..LANES {
+                        r11[l] += u[l] * u[l];
+                        r12[l] += u[l] * v[l];
+                        r22[l] += v[l] * v[l];
+                    }
+                }
+                for l in 0..LANES {
+                    s11[l] += r11[l];
+                    s12[l] += r12[l];
+                    s22[l] += r22[l];
+                }
             }
+            let (a11, a12, a22): (f32, f32, f32) =
+                (s11.iter().sum(), s12.iter().sum(), s22.iter().sum());
             let det = a11 * a22 - a12 * a12;
             let min_eigenvalue =
                 (a11 + a22 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * area);
@@ -362,8 +416,7 @@ fn track_one_way(
                     break;
                 }
                 let (bu, bv) = mismatch(
-                    next_image,
-                    corner,
+                    &region(next_image, corner, side, &mut scratch.patch),
                     w,
                     side,
                     &scratch.template,

@@ -1,0 +1,191 @@
+//! Perception benchmarks on rendered 640 × 480 frames, one core: the whole per-frame pipeline
+//! (grey conversion, pyramid, point selection, Lucas–Kanade on 300 points with 21 × 21 windows
+//! and 3 levels, the red square, q, W) and its parts. Issue 4's target: the whole pipeline at
+//! ≥ 1.5× the throughput of OpenCV's `calcOpticalFlowPyrLK` alone on the same frames
+//! (`tools/compare_lk_opencv.py` times both side by side).
+//!
+//! Run with `cargo bench -p deckland-sim --bench perception`. The frames: 4 m above the deck,
+//! tilted, moving 0.5 m/s and turning 0.6 rad/s, at 30 frames/s, with sensor noise.
+
+#![allow(clippy::unwrap_used, reason = "benchmark harness")]
+
+use deckland_sim::camera::{CameraView, RenderSettings, Renderer};
+use deckland_vision::camera::{BrownConrady, CameraModel, CameraMount, PinholeIntrinsics};
+use deckland_vision::features::{AnnulusGrid, SelectionParams, SelectionScratch, select_points};
+use deckland_vision::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
+use deckland_vision::landmarks::{LandmarkConfig, LandmarkScratch, detect_red_square};
+use deckland_vision::lk::{LkParams, LkScratch, track};
+use deckland_vision::perception::{ImuState, Perception, PerceptionConfig};
+use deckland_vision::pyramid::Pyramid;
+use deckland_vision::target::TargetLayout;
+use image::RgbImage;
+use nalgebra::{UnitQuaternion, Vector3};
+
+fn main() {
+    divan::main();
+}
+
+fn camera() -> CameraModel {
+    let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
+    CameraModel::new(
+        k,
+        BrownConrady {
+            k1: -0.05,
+            ..BrownConrady::none()
+        },
+    )
+    .unwrap()
+}
+
+fn attitude(t: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(0.08, -0.1, 0.3 + 0.6 * t)
+}
+
+/// Two consecutive frames, 1/30 s apart.
+fn frames() -> [RgbImage; 2] {
+    let renderer = Renderer::new(
+        camera(),
+        CameraMount::default(),
+        &TargetLayout::paper_default(),
+        RenderSettings {
+            noise_std: 0.005,
+            ..RenderSettings::default()
+        },
+    );
+    [0.0, 1.0 / 30.0].map(|t| {
+        let view = CameraView {
+            world_from_body: attitude(t),
+            body_position_in_world_m: Vector3::new(0.5 * t - 0.3, 0.2, -4.0),
+            deck_position_in_world_m: Vector3::zeros(),
+            world_from_deck: deckland_vessel::level_deck(0.3),
+            time_s: t,
+        };
+        let mut frame = RgbImage::new(1, 1);
+        renderer.render_rgb(&[view], 0, &mut frame);
+        frame
+    })
+}
+
+fn rgb(frame: &RgbImage) -> RgbImageRef<'_> {
+    RgbImageRef {
+        width: 640,
+        height: 480,
+        pixels: frame.as_raw(),
+    }
+}
+
+fn pyramid(frame: &RgbImage) -> Pyramid {
+    let mut gray = Vec::new();
+    rgb_to_gray(&rgb(frame), &mut gray);
+    let mut p = Pyramid::default();
+    p.build(
+        &GrayImageRef {
+            width: 640,
+            height: 480,
+            pixels: &gray,
+        },
+        3,
+    );
+    p
+}
+
+#[divan::bench]
+fn whole_pipeline(bencher: divan::Bencher) {
+    let frames = frames();
+    let mut perception = Perception::new(
+        camera(),
+        CameraMount::default(),
+        PerceptionConfig::default(),
+    );
+    let mut k = 0u64;
+    bencher.bench_local(|| {
+        k += 1;
+        let t = k as f64 / 30.0;
+        let imu = ImuState {
+            world_from_body: attitude((k % 2) as f64 / 30.0),
+            gyro_mean_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
+        };
+        divan::black_box(
+            perception
+                .process(&rgb(&frames[(k % 2) as usize]), t, &imu)
+                .unwrap(),
+        );
+    });
+}
+
+#[divan::bench]
+fn gray_and_pyramid(bencher: divan::Bencher) {
+    let frames = frames();
+    let (mut gray, mut p) = (Vec::new(), Pyramid::default());
+    bencher.bench_local(|| {
+        rgb_to_gray(&rgb(&frames[0]), &mut gray);
+        p.build(
+            &GrayImageRef {
+                width: 640,
+                height: 480,
+                pixels: &gray,
+            },
+            3,
+        );
+    });
+}
+
+#[divan::bench]
+fn select_300_points(bencher: divan::Bencher) {
+    let frames = frames();
+    let p = pyramid(&frames[0]);
+    let grid = AnnulusGrid::new(&camera(), &CameraMount::default(), 8, 12.0);
+    let eta = attitude(0.0).inverse_transform_vector(&Vector3::z());
+    let (mut points, mut scratch) = (Vec::new(), SelectionScratch::default());
+    bencher.bench_local(|| {
+        select_points(
+            &SelectionParams::default(),
+            &grid,
+            &eta,
+            &p,
+            &mut points,
+            &mut scratch,
+        );
+    });
+}
+
+#[divan::bench]
+fn lucas_kanade_300_points(bencher: divan::Bencher) {
+    let frames = frames();
+    let (before, after) = (pyramid(&frames[0]), pyramid(&frames[1]));
+    let grid = AnnulusGrid::new(&camera(), &CameraMount::default(), 8, 12.0);
+    let eta = attitude(0.0).inverse_transform_vector(&Vector3::z());
+    let (mut points, mut scratch) = (Vec::new(), SelectionScratch::default());
+    select_points(
+        &SelectionParams::default(),
+        &grid,
+        &eta,
+        &before,
+        &mut points,
+        &mut scratch,
+    );
+    let (mut tracked, mut status, mut lk) = (Vec::new(), Vec::new(), LkScratch::default());
+    bencher.bench_local(|| {
+        track(
+            &LkParams::default(),
+            &before,
+            &after,
+            &points,
+            None,
+            &mut tracked,
+            &mut status,
+            &mut lk,
+        );
+    });
+}
+
+#[divan::bench]
+fn red_square(bencher: divan::Bencher) {
+    let frames = frames();
+    let mut scratch = LandmarkScratch::default();
+    bencher.bench_local(|| {
+        divan::black_box(
+            detect_red_square(&rgb(&frames[0]), &LandmarkConfig::default(), &mut scratch).unwrap(),
+        );
+    });
+}
