@@ -301,11 +301,8 @@ fn robust_w_ignores_the_drifting_sea() {
 fn q_from_the_red_square_is_within_half_a_percent() {
     let model = camera();
     let renderer = renderer(Vector2::zeros());
-    let mut perception = Perception::new(
-        model.clone(),
-        CameraMount::default(),
-        PerceptionConfig::default(),
-    );
+    let mut perception =
+        Perception::new(model, CameraMount::default(), PerceptionConfig::default());
     let mut frame = RgbImage::new(1, 1);
     let (mut worst, mut checked) = (0.0f64, 0);
     for k in 0..FRAMES {
@@ -359,7 +356,7 @@ fn a_square_cut_by_the_border_gives_no_false_corner() {
     let model = camera();
     let mount = CameraMount::default();
     let renderer = renderer(Vector2::zeros());
-    let mut perception = Perception::new(model.clone(), mount, PerceptionConfig::default());
+    let mut perception = Perception::new(model, mount, PerceptionConfig::default());
     let mut frame = RgbImage::new(1, 1);
     let (mut reported, mut partial_frames) = (0, 0);
     // The body slides sideways at 2 m so that the square crosses the image's left and top edges.

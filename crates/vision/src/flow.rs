@@ -100,7 +100,7 @@ pub fn estimate_w(
     context: &FlowContext,
     scratch: &mut FlowScratch,
 ) -> Option<FlowEstimate> {
-    if !(context.interval_s > 0.0) {
+    if context.interval_s.is_nan() || context.interval_s <= 0.0 {
         return None;
     }
     match estimator {
@@ -261,6 +261,10 @@ mod tests {
     use std::f64::consts::PI;
 
     #[test]
+    #[allow(
+        clippy::approx_constant,
+        reason = "1.1781 and 0.7854 are DESIGN.md's published figures, checked as printed"
+    )]
     fn lambda_matches_numerical_integration_over_the_annulus() {
         let (t0, t1) = (PI / 6.0, PI / 3.0);
         let (a, b) = annulus_lambda(t0, t1);

@@ -26,6 +26,8 @@ pub mod flow;
 pub mod image;
 pub mod landmarks;
 pub mod lk;
+#[cfg(target_arch = "x86_64")]
+mod lk_avx2;
 pub mod perception;
 pub mod pyramid;
 pub mod simd;

@@ -144,6 +144,23 @@ fn region<'a>(
 }
 
 impl Region<'_> {
+    /// The AVX2 kernels' view of this region, when the CPU has AVX2 and the tests have not
+    /// switched it off.
+    #[cfg(target_arch = "x86_64")]
+    fn taps(&self, side: usize, stride: usize) -> Option<crate::lk_avx2::Taps<'_>> {
+        #[cfg(test)]
+        if tests::PORTABLE_ONLY.get() {
+            return None;
+        }
+        crate::lk_avx2::available().then_some(crate::lk_avx2::Taps {
+            data: self.data,
+            origin: self.origin,
+            row_stride: self.row_stride,
+            side,
+            stride,
+        })
+    }
+
     /// Rows `i` and `i + 1` of the region, `stride + 1` samples each.
     #[inline(always)]
     fn rows(&self, i: usize, stride: usize) -> (&[f32], &[f32]) {
@@ -161,6 +178,11 @@ impl Region<'_> {
 #[inline(never)]
 fn sample_window(region: &Region, w: [f32; 4], side: usize, out: &mut [f32]) {
     let stride = padded(side);
+    #[cfg(target_arch = "x86_64")]
+    if let Some(taps) = region.taps(side, stride) {
+        crate::lk_avx2::sample_window(&taps, w, out);
+        return;
+    }
     for (i, out_row) in out.chunks_exact_mut(stride).enumerate().take(side) {
         let (r0, r1) = region.rows(i, stride);
         // Zipped rows: no per-sample bounds checks, so the loop vectorises.
@@ -187,6 +209,10 @@ fn mismatch(
     template_v: &[f32],
 ) -> (f32, f32) {
     let stride = padded(side);
+    #[cfg(target_arch = "x86_64")]
+    if let Some(taps) = region.taps(side, stride) {
+        return crate::lk_avx2::mismatch(&taps, w, template, template_u, template_v);
+    }
     // LANES partial sums, kept in vector lanes.
     let (mut su, mut sv) = ([0.0f32; LANES], [0.0f32; LANES]);
     for i in 0..side {
@@ -456,6 +482,11 @@ mod tests {
     use super::*;
     use crate::image::GrayImageRef;
 
+    thread_local! {
+        /// Set to take the portable loops on this thread, to compare them with the AVX2 ones.
+        pub(super) static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+
     /// A smooth textured image, shifted by `(du, dv)`: pixel (u, v) shows f(u − du, v − dv).
     fn textured(width: usize, height: usize, du: f64, dv: f64) -> Vec<u8> {
         (0..width * height)
@@ -512,6 +543,45 @@ mod tests {
                 assert!(error < 0.03, "shift ({du}, {dv}) at {p:?}: error {error}");
             }
         }
+    }
+
+    #[test]
+    fn vector_and_portable_loops_track_identically() {
+        let (w, h) = (160, 120);
+        let before = pyramid(&textured(w, h, 0.0, 0.0), w, h);
+        let after = pyramid(&textured(w, h, 3.7, -2.2), w, h);
+        // Inside, and near the border (windows across it go through the patch copy).
+        let points: Vec<Point2<f32>> = (0..40)
+            .map(|k| Point2::new(3.0 + 3.9 * k as f32, 2.0 + 2.9 * k as f32))
+            .collect();
+        let run = |portable: bool| {
+            PORTABLE_ONLY.set(portable);
+            let (mut tracked, mut status, mut scratch) =
+                (Vec::new(), Vec::new(), LkScratch::default());
+            track(
+                &LkParams::default(),
+                &before,
+                &after,
+                &points,
+                None,
+                &mut tracked,
+                &mut status,
+                &mut scratch,
+            );
+            PORTABLE_ONLY.set(false);
+            (tracked, status)
+        };
+        let (vector, portable) = (run(false), run(true));
+        assert_eq!(vector.1, portable.1);
+        assert!(vector.0 == portable.0, "the two paths differ");
+        assert!(
+            vector
+                .1
+                .iter()
+                .filter(|s| **s == TrackStatus::Tracked)
+                .count()
+                > 30
+        );
     }
 
     #[test]
