@@ -148,11 +148,7 @@ impl Region<'_> {
     /// switched it off.
     #[cfg(target_arch = "x86_64")]
     fn taps(&self, side: usize, stride: usize) -> Option<crate::lk_avx2::Taps<'_>> {
-        #[cfg(test)]
-        if tests::PORTABLE_ONLY.get() {
-            return None;
-        }
-        crate::lk_avx2::available().then_some(crate::lk_avx2::Taps {
+        use_vector_kernels().then_some(crate::lk_avx2::Taps {
             data: self.data,
             origin: self.origin,
             row_stride: self.row_stride,
@@ -171,6 +167,47 @@ impl Region<'_> {
             &self.data[next..next + stride + 1],
         )
     }
+}
+
+/// `(Σ I_u², Σ I_u I_v, Σ I_v²)` over a template's gradient windows (`side` rows of `stride`):
+/// per-lane partial sums per row (a float sum in one accumulator is a serial chain), rows
+/// added in order, lanes summed in order — the AVX2 kernel's order exactly.
+fn structure_sums(u: &[f32], v: &[f32], side: usize, stride: usize) -> (f32, f32, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if use_vector_kernels() {
+        return crate::lk_avx2::structure_sums(u, v, side, stride);
+    }
+    let (mut s11, mut s12, mut s22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    let rows = u
+        .chunks_exact(stride)
+        .zip(v.chunks_exact(stride))
+        .take(side);
+    for (row_u, row_v) in rows {
+        let (mut r11, mut r12, mut r22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+        for (u, v) in row_u.chunks_exact(LANES).zip(row_v.chunks_exact(LANES)) {
+            for l in 0..LANES {
+                r11[l] += u[l] * u[l];
+                r12[l] += u[l] * v[l];
+                r22[l] += v[l] * v[l];
+            }
+        }
+        for l in 0..LANES {
+            s11[l] += r11[l];
+            s12[l] += r12[l];
+            s22[l] += r22[l];
+        }
+    }
+    (s11.iter().sum(), s12.iter().sum(), s22.iter().sum())
+}
+
+/// Whether the AVX2 kernels run (the CPU has AVX2, and tests have not switched them off).
+#[cfg(target_arch = "x86_64")]
+fn use_vector_kernels() -> bool {
+    #[cfg(test)]
+    if tests::PORTABLE_ONLY.get() {
+        return false;
+    }
+    crate::lk_avx2::available()
 }
 
 /// Fills `out` (`side` rows of `padded(side)`) with the bilinear window of `region`, weights
@@ -388,30 +425,8 @@ fn track_one_way(
                     scratch.template_v[row * stride + j] = 0.0;
                 }
             }
-            // Lane-wise partial sums: a float sum in one accumulator is a serial chain.
-            let (mut s11, mut s12, mut s22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-            let rows = scratch
-                .template_u
-                .chunks_exact(stride)
-                .zip(scratch.template_v.chunks_exact(stride));
-            for (row_u, row_v) in rows {
-                let (mut r11, mut r12, mut r22) =
-                    ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-                for (u, v) in row_u.chunks_exact(LANES).zip(row_v.chunks_exact(LANES)) {
-                    for l in 0..LANES {
-                        r11[l] += u[l] * u[l];
-                        r12[l] += u[l] * v[l];
-                        r22[l] += v[l] * v[l];
-                    }
-                }
-                for l in 0..LANES {
-                    s11[l] += r11[l];
-                    s12[l] += r12[l];
-                    s22[l] += r22[l];
-                }
-            }
-            let (a11, a12, a22): (f32, f32, f32) =
-                (s11.iter().sum(), s12.iter().sum(), s22.iter().sum());
+            let (a11, a12, a22) =
+                structure_sums(&scratch.template_u, &scratch.template_v, side, stride);
             let det = a11 * a22 - a12 * a12;
             let min_eigenvalue =
                 (a11 + a22 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * area);

@@ -145,3 +145,56 @@ unsafe fn mismatch_avx2(
     }
     (lanes_u.iter().sum(), lanes_v.iter().sum())
 }
+
+/// `(Σ u², Σ u v, Σ v²)` over `side` rows of `stride` samples, in the portable loop's order.
+pub(crate) fn structure_sums(u: &[f32], v: &[f32], side: usize, stride: usize) -> (f32, f32, f32) {
+    assert!(
+        available()
+            && stride.is_multiple_of(LANES)
+            && u.len() >= side * stride
+            && v.len() >= side * stride
+    );
+    // SAFETY: AVX2 is present and the lengths were checked above.
+    unsafe { structure_sums_avx2(u, v, side, stride) }
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn structure_sums_avx2(u: &[f32], v: &[f32], side: usize, stride: usize) -> (f32, f32, f32) {
+    let (pu, pv) = (u.as_ptr(), v.as_ptr());
+    let (mut s11, mut s12, mut s22) = (
+        _mm256_setzero_ps(),
+        _mm256_setzero_ps(),
+        _mm256_setzero_ps(),
+    );
+    for i in 0..side {
+        let (mut r11, mut r12, mut r22) = (
+            _mm256_setzero_ps(),
+            _mm256_setzero_ps(),
+            _mm256_setzero_ps(),
+        );
+        for j in (0..stride).step_by(LANES) {
+            // SAFETY: i·stride + j + 8 ≤ side·stride ≤ both lengths.
+            let (a, b) = unsafe {
+                (
+                    _mm256_loadu_ps(pu.add(i * stride + j)),
+                    _mm256_loadu_ps(pv.add(i * stride + j)),
+                )
+            };
+            r11 = _mm256_add_ps(r11, _mm256_mul_ps(a, a));
+            r12 = _mm256_add_ps(r12, _mm256_mul_ps(a, b));
+            r22 = _mm256_add_ps(r22, _mm256_mul_ps(b, b));
+        }
+        s11 = _mm256_add_ps(s11, r11);
+        s12 = _mm256_add_ps(s12, r12);
+        s22 = _mm256_add_ps(s22, r22);
+    }
+    let mut lanes = [[0.0f32; LANES]; 3];
+    // SAFETY: each array holds eight f32.
+    unsafe {
+        _mm256_storeu_ps(lanes[0].as_mut_ptr(), s11);
+        _mm256_storeu_ps(lanes[1].as_mut_ptr(), s12);
+        _mm256_storeu_ps(lanes[2].as_mut_ptr(), s22);
+    }
+    let [l11, l12, l22] = lanes;
+    (l11.iter().sum(), l12.iter().sum(), l22.iter().sum())
+}

@@ -118,17 +118,31 @@ fn downsample(finer: &Plane, coarser: &mut Plane, rows: &mut Plane) {
     }
     coarser.resize(cw, ch);
     let scale = 1.0 / 256.0;
+    let mut filtered = vec![0.0f32; w];
     for cv in 0..ch {
         let row = &rows.data()[cv * w..(cv + 1) * w];
+        // The horizontal blur at every column (contiguous, so it vectorises), then every
+        // second one; the two columns at each edge reflect.
+        if w >= 5 {
+            let taps = row[..w - 4]
+                .iter()
+                .zip(&row[1..])
+                .zip(&row[2..])
+                .zip(&row[3..])
+                .zip(&row[4..]);
+            for (f, ((((a, b), c), d), e)) in filtered[2..w - 2].iter_mut().zip(taps) {
+                *f = a + e + 4.0 * (b + d) + 6.0 * c;
+            }
+        }
+        let at = |u: isize| row[reflect(u, w)];
         let out = &mut coarser.data_mut()[cv * cw..(cv + 1) * cw];
-        let interior = if w >= 5 { (w - 3) / 2 } else { 0 };
         for (cu, o) in out.iter_mut().enumerate() {
             let u = 2 * cu;
-            let sum = if cu >= 1 && cu < interior {
-                row[u - 2] + row[u + 2] + 4.0 * (row[u - 1] + row[u + 1]) + 6.0 * row[u]
+            let sum = if u >= 2 && u + 2 < w {
+                filtered[u]
             } else {
-                let at = |d: isize| row[reflect(u as isize + d, w)];
-                at(-2) + at(2) + 4.0 * (at(-1) + at(1)) + 6.0 * at(0)
+                let u = u as isize;
+                at(u - 2) + at(u + 2) + 4.0 * (at(u - 1) + at(u + 1)) + 6.0 * at(u)
             };
             *o = sum * scale;
         }
@@ -150,12 +164,17 @@ fn scharr(image: &Plane, gu: &mut Plane, gv: &mut Plane) {
         let mid = image.row(v);
         let down = image.row((v + 1).min(h - 1));
         let out_u = &mut gu.data_mut()[v * w..(v + 1) * w];
-        // Interior columns in straight-line code; the two edge columns replicate.
-        for u in 1..w.saturating_sub(1) {
-            out_u[u] = scale
-                * (3.0 * (up[u + 1] - up[u - 1])
-                    + 10.0 * (mid[u + 1] - mid[u - 1])
-                    + 3.0 * (down[u + 1] - down[u - 1]));
+        // Interior columns as zipped shifted rows (no bounds checks: it vectorises); the two
+        // edge columns replicate.
+        if w >= 3 {
+            let taps = up[..w - 2]
+                .iter()
+                .zip(&up[2..])
+                .zip(mid[..w - 2].iter().zip(&mid[2..]))
+                .zip(down[..w - 2].iter().zip(&down[2..]));
+            for (o, (((ul, ur), (ml, mr)), (dl, dr))) in out_u[1..w - 1].iter_mut().zip(taps) {
+                *o = scale * (3.0 * (ur - ul) + 10.0 * (mr - ml) + 3.0 * (dr - dl));
+            }
         }
         let edge_u = |u: usize| {
             let (l, r) = (u.saturating_sub(1), (u + 1).min(w - 1));
@@ -164,11 +183,15 @@ fn scharr(image: &Plane, gu: &mut Plane, gv: &mut Plane) {
         out_u[0] = edge_u(0);
         out_u[w - 1] = edge_u(w - 1);
         let out_v = &mut gv.data_mut()[v * w..(v + 1) * w];
-        for u in 1..w.saturating_sub(1) {
-            out_v[u] = scale
-                * (3.0 * (down[u - 1] - up[u - 1])
-                    + 10.0 * (down[u] - up[u])
-                    + 3.0 * (down[u + 1] - up[u + 1]));
+        if w >= 3 {
+            let taps = up[..w - 2]
+                .iter()
+                .zip(&up[1..])
+                .zip(&up[2..])
+                .zip(down[..w - 2].iter().zip(&down[1..]).zip(&down[2..]));
+            for (o, (((ul, uc), ur), ((dl, dc), dr))) in out_v[1..w - 1].iter_mut().zip(taps) {
+                *o = scale * (3.0 * (dl - ul) + 10.0 * (dc - uc) + 3.0 * (dr - ur));
+            }
         }
         let edge_v = |u: usize| {
             let (l, r) = (u.saturating_sub(1), (u + 1).min(w - 1));
