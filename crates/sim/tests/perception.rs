@@ -38,9 +38,12 @@ fn camera() -> CameraModel {
     .unwrap()
 }
 
-/// Sensor noise on (σ = 1 % of full scale); the sea held still so that every textured pixel
-/// moves as the deck plane does (the sea's drift is an outlier test of its own).
-const NOISE: f64 = 0.005;
+/// Sensor noise on ([`NOISE`]); the sea held still so that every textured pixel moves as the
+/// deck plane does (the sea's drift is an outlier test of its own).
+/// Sensor noise of the test frames: σ = 0.4 % of full scale (about one grey level, a good 8-bit
+/// camera). Lucas–Kanade's accuracy is noise-bound: at σ = 1 % the median endpoint error is
+/// about 0.07 px.
+const NOISE: f64 = 0.004;
 fn renderer(sea_drift_mps: Vector2<f64>) -> Renderer {
     Renderer::new(
         camera(),

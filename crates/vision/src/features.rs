@@ -6,9 +6,8 @@
 //! [`AnnulusGrid::step_px`] pixels carries each node's ray in the body frame (worked out once per
 //! camera), so the annulus test per frame is one dot product per node. Nodes are grouped into
 //! square cells sized so that the annulus holds about the requested number of cells; each cell
-//! offers its strongest candidate (the smallest eigenvalue of the gradient structure tensor,
-//! evaluated on pyramid level 1 around a few positions per node), and the strongest `count`
-//! offers are kept. One point per cell spreads the points over the annulus.
+//! offers its strongest node (the smallest eigenvalue of the gradient structure tensor over a
+//! 3 × 3 window of pyramid level 1), and the strongest `count` offers are kept. One point per cell spreads the points over the annulus.
 
 use nalgebra::{Point2, Vector3};
 
@@ -165,15 +164,11 @@ pub fn select_points(
                     if !scratch.in_annulus[r * grid.columns + c] {
                         continue;
                     }
-                    // The node and three neighbours half a step away, at level 1.
+                    // The node itself, as a level-1 pixel (cells hold several nodes, so each
+                    // cell still chooses among several candidates).
                     let (u0, v0) = (c * grid.step_px, r * grid.step_px);
-                    for (du, dv) in [
-                        (0, 0),
-                        (half_step, 0),
-                        (0, half_step),
-                        (half_step, half_step),
-                    ] {
-                        let (u, v) = ((u0 + du + half_step / 2) / 2, (v0 + dv + half_step / 2) / 2);
+                    for (du, dv) in [(half_step, half_step)] {
+                        let (u, v) = ((u0 + du) / 2, (v0 + dv) / 2);
                         if u < 1 || v < 1 || u + 1 >= w1 || v + 1 >= h1 {
                             continue;
                         }

@@ -215,6 +215,23 @@ fn use_vector_kernels() -> bool {
 #[inline(never)]
 fn sample_window(region: &Region, w: [f32; 4], side: usize, out: &mut [f32]) {
     let stride = padded(side);
+    // A window on whole pixels (points chosen on even pixels sit on them at levels 0 and 1) is
+    // a copy: 1·a + 0·b + 0·c + 0·d = a exactly.
+    if w == [1.0, 0.0, 0.0, 0.0] {
+        for (i, out_row) in out.chunks_exact_mut(stride).enumerate().take(side) {
+            let row = &region.rows(i, stride).0[..stride];
+            // Whole-vector moves, inline (a memcpy call per 24-sample row costs more).
+            for (o, a) in out_row.chunks_exact_mut(LANES).zip(row.chunks_exact(LANES)) {
+                if let (Ok(o), Ok(a)) = (
+                    <&mut [f32; LANES]>::try_from(o),
+                    <&[f32; LANES]>::try_from(a),
+                ) {
+                    *o = *a;
+                }
+            }
+        }
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if let Some(taps) = region.taps(side, stride) {
         crate::lk_avx2::sample_window(&taps, w, out);
