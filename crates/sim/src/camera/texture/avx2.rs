@@ -5,7 +5,7 @@
 //! lanes: with 8-bit channels and weights ≤ 256 no 16-bit lane overflows, so this is the scalar
 //! 32-bit arithmetic without its (absent) carries.
 //!
-//! This is the workspace's only unsafe code: the intrinsics need AVX2, which [`available`]
+//! One of the workspace's few places with unsafe code (with `vision::simd` and `vision::lk_avx2`): the intrinsics need AVX2, which [`available`]
 //! checks at run time, and the gathers read memory through raw pointers. Every gathered index
 //! is in bounds by construction; see [`Kernel::bilinear`].
 
