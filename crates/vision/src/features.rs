@@ -95,6 +95,24 @@ impl AnnulusGrid {
     pub fn step_px(&self) -> usize {
         self.step_px
     }
+
+    /// The body-frame ray of the node at `pixel`, when `pixel` is a node's centre (as the
+    /// points [`select_points`] chooses are): no undistortion needed.
+    pub fn node_ray(&self, pixel: &Point2<f32>) -> Option<Vector3<f64>> {
+        let half = (self.step_px / 2) as f32;
+        let (c, r) = (
+            (pixel.x - half) / self.step_px as f32,
+            (pixel.y - half) / self.step_px as f32,
+        );
+        if c < 0.0 || r < 0.0 || c.fract() != 0.0 || r.fract() != 0.0 {
+            return None;
+        }
+        let (c, r) = (c as usize, r as usize);
+        if c >= self.columns || r >= self.rows {
+            return None;
+        }
+        self.rays_in_body[r * self.columns + c]
+    }
 }
 
 /// Reusable buffers of the selection.

@@ -263,7 +263,8 @@ impl Perception {
                     if *s != TrackStatus::Tracked {
                         continue;
                     }
-                    if let (Some(previous), Some(current)) = (bearing(a), bearing(b)) {
+                    let previous = self.grid.node_ray(a).or_else(|| bearing(a));
+                    if let (Some(previous), Some(current)) = (previous, bearing(b)) {
                         self.pairs.push(BearingPair { previous, current });
                     }
                 }
