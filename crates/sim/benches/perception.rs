@@ -131,6 +131,13 @@ fn gray_and_pyramid(bencher: divan::Bencher) {
 }
 
 #[divan::bench]
+fn gray_only(bencher: divan::Bencher) {
+    let frames = frames();
+    let mut gray = Vec::new();
+    bencher.bench_local(|| rgb_to_gray(&rgb(&frames[0]), &mut gray));
+}
+
+#[divan::bench]
 fn select_300_points(bencher: divan::Bencher) {
     let frames = frames();
     let p = pyramid(&frames[0]);

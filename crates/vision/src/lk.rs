@@ -76,6 +76,8 @@ pub struct LkScratch {
     backward_status: Vec<TrackStatus>,
     /// Samples of a window that crosses the image border.
     patch: Vec<f32>,
+    /// Column mask of a window row.
+    mask: Vec<f32>,
 }
 
 /// Bilinear weights and the integer corner of a window whose top-left sample is at `origin`.
@@ -98,37 +100,60 @@ fn padded(side: usize) -> usize {
     side.div_ceil(LANES) * LANES
 }
 
-/// The samples a window reads: `(stride + 1) × (side + 1)` of them from `origin`, rows
-/// `row_stride` apart in `data`.
-struct Region<'a> {
-    data: &'a [f32],
-    origin: usize,
-    row_stride: usize,
+/// Samples laid out in rows: sample `(i, j)` at `data[origin + i · row_stride + j]`. A window
+/// of a plane, or a buffer of its own.
+#[derive(Clone, Copy)]
+pub(crate) struct View<'a> {
+    /// The plane or buffer.
+    pub data: &'a [f32],
+    /// Index of sample (0, 0).
+    pub origin: usize,
+    /// Distance between rows.
+    pub row_stride: usize,
 }
 
-/// The region of `plane` a window with top-left integer corner `corner` reads: the plane itself
-/// when the window lies inside, otherwise a copy into `patch` with the border replicated (so
-/// windows across the border cost one copy, not a clamp per tap).
+impl View<'_> {
+    /// Whether `rows × columns` samples from the origin are in `data`.
+    pub(crate) fn holds(&self, rows: usize, columns: usize) -> bool {
+        rows == 0 || self.origin + (rows - 1) * self.row_stride + columns <= self.data.len()
+    }
+
+    /// `len` samples of row `i`.
+    #[inline(always)]
+    fn row(&self, i: usize, len: usize) -> &[f32] {
+        let start = self.origin + i * self.row_stride;
+        &self.data[start..start + len]
+    }
+}
+
+/// Whether a window with top-left `corner` reading `rows × columns` samples lies inside
+/// `plane`.
+fn inside(plane: &Plane, corner: (isize, isize), rows: usize, columns: usize) -> bool {
+    corner.0 >= 0
+        && corner.1 >= 0
+        && corner.0 + columns as isize <= plane.width() as isize
+        && corner.1 + rows as isize <= plane.height() as isize
+}
+
+/// The `rows × columns` samples of `plane` from `corner`: a view of the plane itself when they
+/// lie inside, otherwise a copy into `patch` with the border replicated (so windows across the
+/// border cost one copy, not a clamp per tap).
 #[inline(always)]
 fn region<'a>(
     plane: &'a Plane,
     corner: (isize, isize),
-    side: usize,
+    rows: usize,
+    columns: usize,
     patch: &'a mut Vec<f32>,
-) -> Region<'a> {
-    let (columns, rows) = (padded(side) + 1, side + 1);
-    let (width, height) = (plane.width() as isize, plane.height() as isize);
-    let inside = corner.0 >= 0
-        && corner.1 >= 0
-        && corner.0 + columns as isize <= width
-        && corner.1 + rows as isize <= height;
-    if inside {
-        return Region {
+) -> View<'a> {
+    if inside(plane, corner, rows, columns) {
+        return View {
             data: plane.data(),
             origin: corner.1 as usize * plane.width() + corner.0 as usize,
             row_stride: plane.width(),
         };
     }
+    let (width, height) = (plane.width() as isize, plane.height() as isize);
     patch.clear();
     for i in 0..rows as isize {
         let row = plane.row((corner.1 + i).clamp(0, height - 1) as usize);
@@ -136,68 +161,11 @@ fn region<'a>(
             (0..columns as isize).map(|j| row[(corner.0 + j).clamp(0, width - 1) as usize]),
         );
     }
-    Region {
+    View {
         data: patch,
         origin: 0,
         row_stride: columns,
     }
-}
-
-impl Region<'_> {
-    /// The AVX2 kernels' view of this region, when the CPU has AVX2 and the tests have not
-    /// switched it off.
-    #[cfg(target_arch = "x86_64")]
-    fn taps(&self, side: usize, stride: usize) -> Option<crate::lk_avx2::Taps<'_>> {
-        use_vector_kernels().then_some(crate::lk_avx2::Taps {
-            data: self.data,
-            origin: self.origin,
-            row_stride: self.row_stride,
-            side,
-            stride,
-        })
-    }
-
-    /// Rows `i` and `i + 1` of the region, `stride + 1` samples each.
-    #[inline(always)]
-    fn rows(&self, i: usize, stride: usize) -> (&[f32], &[f32]) {
-        let start = self.origin + i * self.row_stride;
-        let next = start + self.row_stride;
-        (
-            &self.data[start..start + stride + 1],
-            &self.data[next..next + stride + 1],
-        )
-    }
-}
-
-/// `(Σ I_u², Σ I_u I_v, Σ I_v²)` over a template's gradient windows (`side` rows of `stride`):
-/// per-lane partial sums per row (a float sum in one accumulator is a serial chain), rows
-/// added in order, lanes summed in order — the AVX2 kernel's order exactly.
-fn structure_sums(u: &[f32], v: &[f32], side: usize, stride: usize) -> (f32, f32, f32) {
-    #[cfg(target_arch = "x86_64")]
-    if use_vector_kernels() {
-        return crate::lk_avx2::structure_sums(u, v, side, stride);
-    }
-    let (mut s11, mut s12, mut s22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-    let rows = u
-        .chunks_exact(stride)
-        .zip(v.chunks_exact(stride))
-        .take(side);
-    for (row_u, row_v) in rows {
-        let (mut r11, mut r12, mut r22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-        for (u, v) in row_u.chunks_exact(LANES).zip(row_v.chunks_exact(LANES)) {
-            for l in 0..LANES {
-                r11[l] += u[l] * u[l];
-                r12[l] += u[l] * v[l];
-                r22[l] += v[l] * v[l];
-            }
-        }
-        for l in 0..LANES {
-            s11[l] += r11[l];
-            s12[l] += r12[l];
-            s22[l] += r22[l];
-        }
-    }
-    (s11.iter().sum(), s12.iter().sum(), s22.iter().sum())
 }
 
 /// Whether the AVX2 kernels run (the CPU has AVX2, and tests have not switched them off).
@@ -210,35 +178,16 @@ fn use_vector_kernels() -> bool {
     crate::lk_avx2::available()
 }
 
-/// Fills `out` (`side` rows of `padded(side)`) with the bilinear window of `region`, weights
-/// `w`; the padding columns are sampled too (callers zero what must not count).
-#[inline(never)]
-fn sample_window(region: &Region, w: [f32; 4], side: usize, out: &mut [f32]) {
-    let stride = padded(side);
-    // A window on whole pixels (points chosen on even pixels sit on them at levels 0 and 1) is
-    // a copy: 1·a + 0·b + 0·c + 0·d = a exactly.
-    if w == [1.0, 0.0, 0.0, 0.0] {
-        for (i, out_row) in out.chunks_exact_mut(stride).enumerate().take(side) {
-            let row = &region.rows(i, stride).0[..stride];
-            // Whole-vector moves, inline (a memcpy call per 24-sample row costs more).
-            for (o, a) in out_row.chunks_exact_mut(LANES).zip(row.chunks_exact(LANES)) {
-                if let (Ok(o), Ok(a)) = (
-                    <&mut [f32; LANES]>::try_from(o),
-                    <&[f32; LANES]>::try_from(a),
-                ) {
-                    *o = *a;
-                }
-            }
-        }
-        return;
-    }
+/// Fills `out` (`side` rows of `stride`) with the bilinear window of `source` (`side + 1` rows
+/// of `stride + 1`), weights `w`.
+fn sample_window(source: &View, w: [f32; 4], side: usize, stride: usize, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if let Some(taps) = region.taps(side, stride) {
-        crate::lk_avx2::sample_window(&taps, w, out);
+    if use_vector_kernels() {
+        crate::lk_avx2::sample_window(source, w, side, stride, out);
         return;
     }
     for (i, out_row) in out.chunks_exact_mut(stride).enumerate().take(side) {
-        let (r0, r1) = region.rows(i, stride);
+        let (r0, r1) = (source.row(i, stride + 1), source.row(i + 1, stride + 1));
         // Zipped rows: no per-sample bounds checks, so the loop vectorises.
         let taps = r0[..stride]
             .iter()
@@ -251,38 +200,66 @@ fn sample_window(region: &Region, w: [f32; 4], side: usize, out: &mut [f32]) {
     }
 }
 
-/// `Σ (J − I) I_u` and `Σ (J − I) I_v` over the bilinear window of `region` (the next
-/// frame), weights `w`; template rows padded, padding gradients zero.
+/// `(Σ (m u)², Σ (m u)(m v), Σ (m v)²)` over `side` rows of `stride` (`m` the column mask:
+/// 1 inside the window, 0 on the padding): per-lane partial sums per row (a float sum in one
+/// accumulator is a serial chain), rows added in order, lanes summed in order — the AVX2
+/// kernel's order exactly.
+fn structure_sums(u: &View, v: &View, mask: &[f32], side: usize, stride: usize) -> (f32, f32, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if use_vector_kernels() {
+        return crate::lk_avx2::structure_sums(u, v, mask, side, stride);
+    }
+    let (mut s11, mut s12, mut s22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for i in 0..side {
+        let (row_u, row_v) = (u.row(i, stride), v.row(i, stride));
+        let (mut r11, mut r12, mut r22) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+        let chunks = row_u
+            .chunks_exact(LANES)
+            .zip(row_v.chunks_exact(LANES))
+            .zip(mask.chunks_exact(LANES));
+        for ((u, v), m) in chunks {
+            for l in 0..LANES {
+                let (a, b) = (u[l] * m[l], v[l] * m[l]);
+                r11[l] += a * a;
+                r12[l] += a * b;
+                r22[l] += b * b;
+            }
+        }
+        for l in 0..LANES {
+            s11[l] += r11[l];
+            s12[l] += r12[l];
+            s22[l] += r22[l];
+        }
+    }
+    (s11.iter().sum(), s12.iter().sum(), s22.iter().sum())
+}
+
+/// `(Σ (J − I) m I_u, Σ (J − I) m I_v)`: `J` the bilinear window of `next` (weights `w`),
+/// `[I, I_u, I_v]` the template's views, `m` the column mask.
 #[inline(never)]
 fn mismatch(
-    region: &Region,
+    next: &View,
     w: [f32; 4],
+    template: [&View; 3],
+    mask: &[f32],
     side: usize,
-    template: &[f32],
-    template_u: &[f32],
-    template_v: &[f32],
+    stride: usize,
 ) -> (f32, f32) {
-    let stride = padded(side);
     #[cfg(target_arch = "x86_64")]
-    if let Some(taps) = region.taps(side, stride) {
-        return crate::lk_avx2::mismatch(&taps, w, template, template_u, template_v);
+    if use_vector_kernels() {
+        return crate::lk_avx2::mismatch(next, w, template, mask, side, stride);
     }
+    let [t, tu, tv] = template;
     // LANES partial sums, kept in vector lanes.
     let (mut su, mut sv) = ([0.0f32; LANES], [0.0f32; LANES]);
     for i in 0..side {
-        let range = i * stride..(i + 1) * stride;
-        let (t, tu, tv) = (
-            &template[range.clone()],
-            &template_u[range.clone()],
-            &template_v[range],
-        );
-        let (r0, r1) = region.rows(i, stride);
-        // Per-row sums in registers, added to the totals once per row; fixed-size views so
-        // each vector takes one bounds check, and the lane loop vectorises.
+        let (r0, r1) = (next.row(i, stride + 1), next.row(i + 1, stride + 1));
+        let (t, tu, tv) = (t.row(i, stride), tu.row(i, stride), tv.row(i, stride));
+        // Per-row sums, added to the totals once per row (the AVX2 kernel's order).
         let (mut ru, mut rv) = ([0.0f32; LANES], [0.0f32; LANES]);
         for c in 0..stride / LANES {
             let j = c * LANES;
-            let (Some(a0), Some(a1), Some(b0), Some(b1), Some(tj), Some(uj), Some(vj)) = (
+            let (Some(a0), Some(a1), Some(b0), Some(b1), Some(tj), Some(uj), Some(vj), Some(mj)) = (
                 r0[j..].first_chunk::<LANES>(),
                 r0[j + 1..].first_chunk::<LANES>(),
                 r1[j..].first_chunk::<LANES>(),
@@ -290,14 +267,15 @@ fn mismatch(
                 t[j..].first_chunk::<LANES>(),
                 tu[j..].first_chunk::<LANES>(),
                 tv[j..].first_chunk::<LANES>(),
+                mask[j..].first_chunk::<LANES>(),
             ) else {
                 continue;
             };
             for l in 0..LANES {
                 let j_value = w[0] * a0[l] + w[1] * a1[l] + w[2] * b0[l] + w[3] * b1[l];
                 let diff = j_value - tj[l];
-                ru[l] += diff * uj[l];
-                rv[l] += diff * vj[l];
+                ru[l] += diff * (uj[l] * mj[l]);
+                rv[l] += diff * (vj[l] * mj[l]);
             }
         }
         for l in 0..LANES {
@@ -385,6 +363,11 @@ fn track_one_way(
     scratch.template.resize(side * stride, 0.0);
     scratch.template_u.resize(side * stride, 0.0);
     scratch.template_v.resize(side * stride, 0.0);
+    // 1 on the window's columns, 0 on the padding that rounds rows up to whole vectors.
+    scratch.mask.clear();
+    scratch
+        .mask
+        .extend((0..stride).map(|j| if j < side { 1.0 } else { 0.0 }));
     let levels = params
         .levels
         .max(1)
@@ -416,34 +399,40 @@ fn track_one_way(
                 }
                 break;
             }
-            let patch = &mut scratch.patch;
-            sample_window(
-                &region(image, corner, side, patch),
-                w,
-                side,
-                &mut scratch.template,
-            );
-            sample_window(
-                &region(gu, corner, side, patch),
-                w,
-                side,
-                &mut scratch.template_u,
-            );
-            sample_window(
-                &region(gv, corner, side, patch),
-                w,
-                side,
-                &mut scratch.template_v,
-            );
-            // The padding columns must not count.
-            for row in 0..side {
-                for j in side..stride {
-                    scratch.template_u[row * stride + j] = 0.0;
-                    scratch.template_v[row * stride + j] = 0.0;
+            let LkScratch {
+                template,
+                template_u,
+                template_v,
+                patch,
+                mask,
+                ..
+            } = &mut *scratch;
+            // On whole pixels (points chosen on the grid sit on them at every level) the
+            // template is the planes' own samples: no copy. Otherwise it is interpolated.
+            let whole = w == [1.0, 0.0, 0.0, 0.0] && inside(image, corner, side, stride);
+            let views = if whole {
+                let origin = corner.1 as usize * image.width() + corner.0 as usize;
+                [image, gu, gv].map(|plane| View {
+                    data: plane.data(),
+                    origin,
+                    row_stride: plane.width(),
+                })
+            } else {
+                for (plane, out) in [
+                    (image, &mut *template),
+                    (gu, &mut *template_u),
+                    (gv, &mut *template_v),
+                ] {
+                    let source = region(plane, corner, side + 1, stride + 1, patch);
+                    sample_window(&source, w, side, stride, out);
                 }
-            }
-            let (a11, a12, a22) =
-                structure_sums(&scratch.template_u, &scratch.template_v, side, stride);
+                [&*template, &*template_u, &*template_v].map(|data| View {
+                    data,
+                    origin: 0,
+                    row_stride: stride,
+                })
+            };
+            let (a11, a12, a22) = structure_sums(&views[1], &views[2], mask, side, stride);
             let det = a11 * a22 - a12 * a12;
             let min_eigenvalue =
                 (a11 + a22 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * area);
@@ -473,13 +462,14 @@ fn track_one_way(
                     }
                     break;
                 }
+                let source = region(next_image, corner, side + 1, stride + 1, patch);
                 let (bu, bv) = mismatch(
-                    &region(next_image, corner, side, &mut scratch.patch),
+                    &source,
                     w,
+                    [&views[0], &views[1], &views[2]],
+                    mask,
                     side,
-                    &scratch.template,
-                    &scratch.template_u,
-                    &scratch.template_v,
+                    stride,
                 );
                 let step = nalgebra::Vector2::new(
                     (a12 * bv - a22 * bu) * inverse_det,
@@ -583,8 +573,11 @@ mod tests {
         let before = pyramid(&textured(w, h, 0.0, 0.0), w, h);
         let after = pyramid(&textured(w, h, 3.7, -2.2), w, h);
         // Inside, and near the border (windows across it go through the patch copy).
+        // On whole pixels at every level (the template read in place) and off them (the
+        // template interpolated).
         let points: Vec<Point2<f32>> = (0..40)
             .map(|k| Point2::new(3.0 + 3.9 * k as f32, 2.0 + 2.9 * k as f32))
+            .chain((0..30).map(|k| Point2::new(12.0 + 4.0 * k as f32, 8.0 + 4.0 * (k % 25) as f32)))
             .collect();
         let run = |portable: bool| {
             PORTABLE_ONLY.set(portable);

@@ -1,5 +1,5 @@
-//! The two inner loops of Lucas–Kanade with AVX2: sampling a bilinear window, and the mismatch
-//! sums of one Gauss–Newton step.
+//! The inner loops of Lucas–Kanade with AVX2: sampling a bilinear window, the structure sums of
+//! a template, and the mismatch sums of one Gauss–Newton step.
 //!
 //! Lane for lane the same arithmetic, in the same order, as the portable loops in `lk`
 //! (products and sums left to right, per-lane partial sums per row, rows added in order, lanes
@@ -16,6 +16,8 @@ use std::arch::x86_64::{
     _mm256_storeu_ps, _mm256_sub_ps,
 };
 
+use crate::lk::View;
+
 /// Lanes of a vector.
 const LANES: usize = 8;
 
@@ -24,44 +26,39 @@ pub(crate) fn available() -> bool {
     std::arch::is_x86_feature_detected!("avx2")
 }
 
-/// The samples a window reads, and their layout.
-pub(crate) struct Taps<'a> {
-    /// The plane or patch.
-    pub data: &'a [f32],
-    /// Index of the window's top-left sample.
-    pub origin: usize,
-    /// Distance between rows.
-    pub row_stride: usize,
-    /// Window rows.
-    pub side: usize,
-    /// Window row length, a multiple of 8 (padding included).
-    pub stride: usize,
-}
-
-impl Taps<'_> {
-    /// Whether every sample the window reads is in `data`.
-    fn fits(&self) -> bool {
-        self.stride.is_multiple_of(LANES)
-            && self.origin + self.side * self.row_stride + self.stride < self.data.len()
-    }
-}
-
 /// `out[i · stride + j] = w0 r_i[j] + w1 r_i[j + 1] + w2 r_{i+1}[j] + w3 r_{i+1}[j + 1]`.
-pub(crate) fn sample_window(taps: &Taps, w: [f32; 4], out: &mut [f32]) {
-    assert!(available() && taps.fits() && out.len() >= taps.side * taps.stride);
+pub(crate) fn sample_window(
+    source: &View,
+    w: [f32; 4],
+    side: usize,
+    stride: usize,
+    out: &mut [f32],
+) {
+    assert!(
+        available()
+            && stride.is_multiple_of(LANES)
+            && source.holds(side + 1, stride + 1)
+            && out.len() >= side * stride
+    );
     // SAFETY: AVX2 is present and the lengths were checked above.
-    unsafe { sample_window_avx2(taps, w, out) }
+    unsafe { sample_window_avx2(source, w, side, stride, out) }
 }
 
 #[target_feature(enable = "avx2")]
-unsafe fn sample_window_avx2(taps: &Taps, w: [f32; 4], out: &mut [f32]) {
+unsafe fn sample_window_avx2(
+    source: &View,
+    w: [f32; 4],
+    side: usize,
+    stride: usize,
+    out: &mut [f32],
+) {
     let weights = w.map(|x| _mm256_set1_ps(x));
-    let base = taps.data.as_ptr();
+    let base = source.data.as_ptr();
     let target = out.as_mut_ptr();
-    for i in 0..taps.side {
-        let row0 = taps.origin + i * taps.row_stride;
-        let row1 = row0 + taps.row_stride;
-        for j in (0..taps.stride).step_by(LANES) {
+    for i in 0..side {
+        let row0 = source.origin + i * source.row_stride;
+        let row1 = row0 + source.row_stride;
+        for j in (0..stride).step_by(LANES) {
             // SAFETY: row1 + j + 1 + 8 ≤ origin + side·row_stride + stride + 1 ≤ data.len(), and
             // i·stride + j + 8 ≤ side·stride ≤ out.len() (checked by the caller).
             unsafe {
@@ -69,8 +66,7 @@ unsafe fn sample_window_avx2(taps: &Taps, w: [f32; 4], out: &mut [f32]) {
                 let b = _mm256_loadu_ps(base.add(row0 + j + 1));
                 let c = _mm256_loadu_ps(base.add(row1 + j));
                 let d = _mm256_loadu_ps(base.add(row1 + j + 1));
-                let value = bilinear(weights, a, b, c, d);
-                _mm256_storeu_ps(target.add(i * taps.stride + j), value);
+                _mm256_storeu_ps(target.add(i * stride + j), bilinear(weights, a, b, c, d));
             }
         }
     }
@@ -84,83 +80,44 @@ fn bilinear(w: [__m256; 4], a: __m256, b: __m256, c: __m256, d: __m256) -> __m25
     _mm256_add_ps(abc, _mm256_mul_ps(w[3], d))
 }
 
-/// `(Σ (J − I) I_u, Σ (J − I) I_v)` with the template and its gradients laid out as `out` of
-/// [`sample_window`].
-pub(crate) fn mismatch(
-    taps: &Taps,
-    w: [f32; 4],
-    template: &[f32],
-    template_u: &[f32],
-    template_v: &[f32],
-) -> (f32, f32) {
-    let n = taps.side * taps.stride;
-    assert!(
-        available()
-            && taps.fits()
-            && template.len() >= n
-            && template_u.len() >= n
-            && template_v.len() >= n
-    );
-    // SAFETY: AVX2 is present and the lengths were checked above.
-    unsafe { mismatch_avx2(taps, w, template, template_u, template_v) }
-}
-
+/// Sums of eight lanes, in lane order.
 #[target_feature(enable = "avx2")]
-unsafe fn mismatch_avx2(
-    taps: &Taps,
-    w: [f32; 4],
-    template: &[f32],
-    template_u: &[f32],
-    template_v: &[f32],
-) -> (f32, f32) {
-    let weights = w.map(|x| _mm256_set1_ps(x));
-    let base = taps.data.as_ptr();
-    let (t, tu, tv) = (template.as_ptr(), template_u.as_ptr(), template_v.as_ptr());
-    let (mut su, mut sv) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-    for i in 0..taps.side {
-        let row0 = taps.origin + i * taps.row_stride;
-        let row1 = row0 + taps.row_stride;
-        let (mut ru, mut rv) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-        for j in (0..taps.stride).step_by(LANES) {
-            let k = i * taps.stride + j;
-            // SAFETY: as in `sample_window_avx2`; the templates hold side·stride samples.
-            unsafe {
-                let a = _mm256_loadu_ps(base.add(row0 + j));
-                let b = _mm256_loadu_ps(base.add(row0 + j + 1));
-                let c = _mm256_loadu_ps(base.add(row1 + j));
-                let d = _mm256_loadu_ps(base.add(row1 + j + 1));
-                let diff = _mm256_sub_ps(bilinear(weights, a, b, c, d), _mm256_loadu_ps(t.add(k)));
-                ru = _mm256_add_ps(ru, _mm256_mul_ps(diff, _mm256_loadu_ps(tu.add(k))));
-                rv = _mm256_add_ps(rv, _mm256_mul_ps(diff, _mm256_loadu_ps(tv.add(k))));
-            }
-        }
-        su = _mm256_add_ps(su, ru);
-        sv = _mm256_add_ps(sv, rv);
-    }
-    let (mut lanes_u, mut lanes_v) = ([0.0f32; LANES], [0.0f32; LANES]);
-    // SAFETY: each array holds eight f32.
-    unsafe {
-        _mm256_storeu_ps(lanes_u.as_mut_ptr(), su);
-        _mm256_storeu_ps(lanes_v.as_mut_ptr(), sv);
-    }
-    (lanes_u.iter().sum(), lanes_v.iter().sum())
+fn lane_sum(v: __m256) -> f32 {
+    let mut lanes = [0.0f32; LANES];
+    // SAFETY: the array holds eight f32.
+    unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), v) };
+    lanes.iter().sum()
 }
 
-/// `(Σ u², Σ u v, Σ v²)` over `side` rows of `stride` samples, in the portable loop's order.
-pub(crate) fn structure_sums(u: &[f32], v: &[f32], side: usize, stride: usize) -> (f32, f32, f32) {
+/// `(Σ (m u)², Σ (m u)(m v), Σ (m v)²)` over `side` rows of `stride` samples, `m` the column
+/// mask (1 inside the window, 0 on the padding).
+pub(crate) fn structure_sums(
+    u: &View,
+    v: &View,
+    mask: &[f32],
+    side: usize,
+    stride: usize,
+) -> (f32, f32, f32) {
     assert!(
         available()
             && stride.is_multiple_of(LANES)
-            && u.len() >= side * stride
-            && v.len() >= side * stride
+            && mask.len() >= stride
+            && u.holds(side, stride)
+            && v.holds(side, stride)
     );
     // SAFETY: AVX2 is present and the lengths were checked above.
-    unsafe { structure_sums_avx2(u, v, side, stride) }
+    unsafe { structure_sums_avx2(u, v, mask, side, stride) }
 }
 
 #[target_feature(enable = "avx2")]
-unsafe fn structure_sums_avx2(u: &[f32], v: &[f32], side: usize, stride: usize) -> (f32, f32, f32) {
-    let (pu, pv) = (u.as_ptr(), v.as_ptr());
+unsafe fn structure_sums_avx2(
+    u: &View,
+    v: &View,
+    mask: &[f32],
+    side: usize,
+    stride: usize,
+) -> (f32, f32, f32) {
+    let (pu, pv, pm) = (u.data.as_ptr(), v.data.as_ptr(), mask.as_ptr());
     let (mut s11, mut s12, mut s22) = (
         _mm256_setzero_ps(),
         _mm256_setzero_ps(),
@@ -173,11 +130,13 @@ unsafe fn structure_sums_avx2(u: &[f32], v: &[f32], side: usize, stride: usize) 
             _mm256_setzero_ps(),
         );
         for j in (0..stride).step_by(LANES) {
-            // SAFETY: i·stride + j + 8 ≤ side·stride ≤ both lengths.
+            // SAFETY: origin + i·row_stride + j + 8 ≤ the views' lengths and j + 8 ≤ stride ≤
+            // mask.len() (checked by the caller).
             let (a, b) = unsafe {
+                let m = _mm256_loadu_ps(pm.add(j));
                 (
-                    _mm256_loadu_ps(pu.add(i * stride + j)),
-                    _mm256_loadu_ps(pv.add(i * stride + j)),
+                    _mm256_mul_ps(_mm256_loadu_ps(pu.add(u.origin + i * u.row_stride + j)), m),
+                    _mm256_mul_ps(_mm256_loadu_ps(pv.add(v.origin + i * v.row_stride + j)), m),
                 )
             };
             r11 = _mm256_add_ps(r11, _mm256_mul_ps(a, a));
@@ -188,13 +147,77 @@ unsafe fn structure_sums_avx2(u: &[f32], v: &[f32], side: usize, stride: usize) 
         s12 = _mm256_add_ps(s12, r12);
         s22 = _mm256_add_ps(s22, r22);
     }
-    let mut lanes = [[0.0f32; LANES]; 3];
-    // SAFETY: each array holds eight f32.
-    unsafe {
-        _mm256_storeu_ps(lanes[0].as_mut_ptr(), s11);
-        _mm256_storeu_ps(lanes[1].as_mut_ptr(), s12);
-        _mm256_storeu_ps(lanes[2].as_mut_ptr(), s22);
+    (lane_sum(s11), lane_sum(s12), lane_sum(s22))
+}
+
+/// `(Σ (J − I) m I_u, Σ (J − I) m I_v)`: `J` the bilinear window of `next`, `I`, `I_u`, `I_v`
+/// the template's views, `m` the column mask.
+pub(crate) fn mismatch(
+    next: &View,
+    w: [f32; 4],
+    template: [&View; 3],
+    mask: &[f32],
+    side: usize,
+    stride: usize,
+) -> (f32, f32) {
+    assert!(
+        available()
+            && stride.is_multiple_of(LANES)
+            && mask.len() >= stride
+            && next.holds(side + 1, stride + 1)
+            && template.iter().all(|t| t.holds(side, stride))
+    );
+    // SAFETY: AVX2 is present and the lengths were checked above.
+    unsafe { mismatch_avx2(next, w, template, mask, side, stride) }
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn mismatch_avx2(
+    next: &View,
+    w: [f32; 4],
+    [t, tu, tv]: [&View; 3],
+    mask: &[f32],
+    side: usize,
+    stride: usize,
+) -> (f32, f32) {
+    let weights = w.map(|x| _mm256_set1_ps(x));
+    let base = next.data.as_ptr();
+    let (pt, pu, pv, pm) = (
+        t.data.as_ptr(),
+        tu.data.as_ptr(),
+        tv.data.as_ptr(),
+        mask.as_ptr(),
+    );
+    let (mut su, mut sv) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+    for i in 0..side {
+        let row0 = next.origin + i * next.row_stride;
+        let row1 = row0 + next.row_stride;
+        let (mut ru, mut rv) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+        for j in (0..stride).step_by(LANES) {
+            // SAFETY: as in `sample_window_avx2` for `next`; the template views hold side rows
+            // of stride samples, the mask stride samples (checked by the caller).
+            unsafe {
+                let a = _mm256_loadu_ps(base.add(row0 + j));
+                let b = _mm256_loadu_ps(base.add(row0 + j + 1));
+                let c = _mm256_loadu_ps(base.add(row1 + j));
+                let d = _mm256_loadu_ps(base.add(row1 + j + 1));
+                let m = _mm256_loadu_ps(pm.add(j));
+                let template = _mm256_loadu_ps(pt.add(t.origin + i * t.row_stride + j));
+                let gu = _mm256_mul_ps(
+                    _mm256_loadu_ps(pu.add(tu.origin + i * tu.row_stride + j)),
+                    m,
+                );
+                let gv = _mm256_mul_ps(
+                    _mm256_loadu_ps(pv.add(tv.origin + i * tv.row_stride + j)),
+                    m,
+                );
+                let diff = _mm256_sub_ps(bilinear(weights, a, b, c, d), template);
+                ru = _mm256_add_ps(ru, _mm256_mul_ps(diff, gu));
+                rv = _mm256_add_ps(rv, _mm256_mul_ps(diff, gv));
+            }
+        }
+        su = _mm256_add_ps(su, ru);
+        sv = _mm256_add_ps(sv, rv);
     }
-    let [l11, l12, l22] = lanes;
-    (l11.iter().sum(), l12.iter().sum(), l22.iter().sum())
+    (lane_sum(su), lane_sum(sv))
 }
