@@ -92,28 +92,13 @@ impl Plane {
 pub fn rgb_to_gray(rgb: &RgbImageRef, out: &mut Vec<u8>) {
     let count = rgb.pixels.len() / 3;
     out.resize(count, 0);
+    let pixels = &rgb.pixels[..3 * count];
     crate::simd::with_wide_vectors(
         #[inline(always)]
         || {
-            // Eight pixels at a time from fixed-size arrays: the compiler vectorises this
-            // (a per-pixel iterator over 3-byte chunks it does not).
-            let (whole, rest) = rgb.pixels.split_at(count / 8 * 24);
-            let (out_whole, out_rest) = out.split_at_mut(count / 8 * 8);
-            for (o, p) in out_whole.chunks_exact_mut(8).zip(whole.chunks_exact(24)) {
-                let (Ok(o), Ok(p)) = (<&mut [u8; 8]>::try_from(o), <&[u8; 24]>::try_from(p)) else {
-                    continue;
-                };
-                for k in 0..8 {
-                    let (r, g, b) = (
-                        u32::from(p[3 * k]),
-                        u32::from(p[3 * k + 1]),
-                        u32::from(p[3 * k + 2]),
-                    );
-                    o[k] = ((77 * r + 150 * g + 29 * b + 128) >> 8) as u8;
-                }
-            }
-            for (o, p) in out_rest.iter_mut().zip(rest.chunks_exact(3)) {
-                let (r, g, b) = (u32::from(p[0]), u32::from(p[1]), u32::from(p[2]));
+            // 16-bit arithmetic: the largest sum, 255 · 256 + 128, fits.
+            for (o, p) in out.iter_mut().zip(pixels.chunks_exact(3)) {
+                let (r, g, b) = (u16::from(p[0]), u16::from(p[1]), u16::from(p[2]));
                 *o = ((77 * r + 150 * g + 29 * b + 128) >> 8) as u8;
             }
         },
