@@ -333,6 +333,7 @@ impl RedTest {
         }
     }
 
+    #[inline(always)]
     fn fill_row(&self, row: &[u8], mask: &mut [u8]) {
         if self.never {
             mask.fill(0);
@@ -408,7 +409,11 @@ fn label_runs(
     parent.clear();
     let mut prev_first = 0;
     for (v, row) in image.pixels.chunks_exact(3 * w).enumerate() {
-        test.fill_row(row, mask_row);
+        // The mask's 16-bit min/max need SSE4.1 at least: on the wide vector unit.
+        crate::simd::with_wide_vectors(
+            #[inline(always)]
+            || test.fill_row(row, mask_row),
+        );
         let first = runs.len();
         row_first.push(first);
         // Most rows hold no red; an OR-reduction (vectorised) is cheaper than scanning for runs.
