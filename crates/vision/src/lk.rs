@@ -154,12 +154,26 @@ fn region<'a>(
         };
     }
     let (width, height) = (plane.width() as isize, plane.height() as isize);
+    // Columns inside the plane, copied as a slice; those beyond either edge repeat it.
+    let first = corner.0.clamp(0, width);
+    let end = (corner.0 + columns as isize).clamp(0, width);
+    let (left, right) = (
+        (first - corner.0) as usize,
+        (corner.0 + columns as isize - end) as usize,
+    );
     patch.clear();
     for i in 0..rows as isize {
         let row = plane.row((corner.1 + i).clamp(0, height - 1) as usize);
-        patch.extend(
-            (0..columns as isize).map(|j| row[(corner.0 + j).clamp(0, width - 1) as usize]),
-        );
+        if end > first {
+            let (a, b) = (first as usize, end as usize);
+            patch.extend(std::iter::repeat_n(row[a], left));
+            patch.extend_from_slice(&row[a..b]);
+            patch.extend(std::iter::repeat_n(row[b - 1], right));
+        } else {
+            // The whole window beyond one edge: every column repeats that edge.
+            let edge = row[corner.0.clamp(0, width - 1) as usize];
+            patch.extend(std::iter::repeat_n(edge, columns));
+        }
     }
     View {
         data: patch,
