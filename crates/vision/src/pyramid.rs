@@ -16,6 +16,9 @@ pub struct Pyramid {
     gradient_v: Vec<Plane>,
     /// Row scratch for the separable blur.
     scratch: Plane,
+    /// Row scratch for the separable Scharr filter.
+    smooth: Vec<f32>,
+    diff: Vec<f32>,
 }
 
 /// Reflects an index about the edge pixel into `0..n` (`…2 1 | 0 1 2 … n−1 | n−2…`).
@@ -74,6 +77,8 @@ impl Pyramid {
                 &self.levels[l],
                 &mut self.gradient_u[l],
                 &mut self.gradient_v[l],
+                &mut self.smooth,
+                &mut self.diff,
             );
         }
     }
@@ -149,9 +154,18 @@ fn downsample(finer: &Plane, coarser: &mut Plane, rows: &mut Plane) {
     }
 }
 
-/// Scharr gradients of `image` (grey levels per pixel), border replicated.
+/// Scharr gradients of `image` (grey levels per pixel), border replicated. Separable: per row,
+/// the vertical smoothing `3 up + 10 mid + 3 down` and difference `down − up`, then the
+/// horizontal difference of the first and smoothing of the second (two-slice loops that
+/// vectorise).
 #[inline(always)]
-fn scharr(image: &Plane, gu: &mut Plane, gv: &mut Plane) {
+fn scharr(
+    image: &Plane,
+    gu: &mut Plane,
+    gv: &mut Plane,
+    smooth: &mut Vec<f32>,
+    diff: &mut Vec<f32>,
+) {
     let (w, h) = (image.width(), image.height());
     gu.resize(w, h);
     gv.resize(w, h);
@@ -159,43 +173,39 @@ fn scharr(image: &Plane, gu: &mut Plane, gv: &mut Plane) {
         return;
     }
     let scale = 1.0 / 32.0;
+    smooth.resize(w, 0.0);
+    diff.resize(w, 0.0);
     for v in 0..h {
         let up = image.row(v.saturating_sub(1));
         let mid = image.row(v);
         let down = image.row((v + 1).min(h - 1));
+        for (s, ((a, b), c)) in smooth.iter_mut().zip(up.iter().zip(mid).zip(down)) {
+            *s = 3.0 * a + 10.0 * b + 3.0 * c;
+        }
+        for (d, (a, c)) in diff.iter_mut().zip(up.iter().zip(down)) {
+            *d = c - a;
+        }
         let out_u = &mut gu.data_mut()[v * w..(v + 1) * w];
-        // Interior columns as zipped shifted rows (no bounds checks: it vectorises); the two
-        // edge columns replicate.
         if w >= 3 {
-            let taps = up[..w - 2]
-                .iter()
-                .zip(&up[2..])
-                .zip(mid[..w - 2].iter().zip(&mid[2..]))
-                .zip(down[..w - 2].iter().zip(&down[2..]));
-            for (o, (((ul, ur), (ml, mr)), (dl, dr))) in out_u[1..w - 1].iter_mut().zip(taps) {
-                *o = scale * (3.0 * (ur - ul) + 10.0 * (mr - ml) + 3.0 * (dr - dl));
+            for (o, (l, r)) in out_u[1..w - 1]
+                .iter_mut()
+                .zip(smooth.iter().zip(&smooth[2..]))
+            {
+                *o = scale * (r - l);
             }
         }
-        let edge_u = |u: usize| {
-            let (l, r) = (u.saturating_sub(1), (u + 1).min(w - 1));
-            scale * (3.0 * (up[r] - up[l]) + 10.0 * (mid[r] - mid[l]) + 3.0 * (down[r] - down[l]))
-        };
-        out_u[0] = edge_u(0);
-        out_u[w - 1] = edge_u(w - 1);
+        out_u[0] = scale * (smooth[1.min(w - 1)] - smooth[0]);
+        out_u[w - 1] = scale * (smooth[w - 1] - smooth[w.saturating_sub(2)]);
         let out_v = &mut gv.data_mut()[v * w..(v + 1) * w];
         if w >= 3 {
-            let taps = up[..w - 2]
-                .iter()
-                .zip(&up[1..])
-                .zip(&up[2..])
-                .zip(down[..w - 2].iter().zip(&down[1..]).zip(&down[2..]));
-            for (o, (((ul, uc), ur), ((dl, dc), dr))) in out_v[1..w - 1].iter_mut().zip(taps) {
-                *o = scale * (3.0 * (dl - ul) + 10.0 * (dc - uc) + 3.0 * (dr - ur));
+            let taps = diff.iter().zip(&diff[1..]).zip(&diff[2..]);
+            for (o, ((l, c), r)) in out_v[1..w - 1].iter_mut().zip(taps) {
+                *o = scale * (3.0 * l + 10.0 * c + 3.0 * r);
             }
         }
         let edge_v = |u: usize| {
             let (l, r) = (u.saturating_sub(1), (u + 1).min(w - 1));
-            scale * (3.0 * (down[l] - up[l]) + 10.0 * (down[u] - up[u]) + 3.0 * (down[r] - up[r]))
+            scale * (3.0 * diff[l] + 10.0 * diff[u] + 3.0 * diff[r])
         };
         out_v[0] = edge_v(0);
         out_v[w - 1] = edge_v(w - 1);
