@@ -50,7 +50,7 @@ pub struct PerceiveArgs {
     /// frame, as camera.mount_rotation_deg / mount_position_m in scenario files.
     #[arg(long, value_name = "R,P,Y[,X,Y,Z]")]
     mount: Option<String>,
-    /// Estimator of W (annulus turns on the forward–backward track check, 0.3 px).
+    /// Estimator of W (annulus turns on the forward–backward track check, 0.1 px).
     #[arg(long, value_enum, default_value = "wls")]
     estimator: EstimatorArg,
     /// Leave the rotation in the flow (for comparison): no gyro derotation.
@@ -321,7 +321,7 @@ pub fn run_perceive(args: &PerceiveArgs) -> anyhow::Result<bool> {
     };
     // The annulus integral has no outlier rejection: bad tracks go by the forward–backward check.
     if config.estimator == FlowEstimator::Annulus {
-        config.lk.forward_backward_px = Some(0.3);
+        config.lk.forward_backward_px = Some(0.1);
     }
     let (width, height) = (
         camera.intrinsics().width_px as usize,

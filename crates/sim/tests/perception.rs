@@ -231,7 +231,7 @@ fn w_error(frames: &[RgbImage], estimator: FlowEstimator, derotate: bool) -> (f6
     // The integral has no outlier rejection of its own: bad tracks go by the forward–backward
     // check (the CLI does the same for `--estimator annulus`).
     if estimator == FlowEstimator::Annulus {
-        config.lk.forward_backward_px = Some(0.3);
+        config.lk.forward_backward_px = Some(0.1);
     }
     let mut perception = Perception::new(camera(), CameraMount::default(), config);
     let (mut sum, mut count, mut peak) = (0.0, 0, 0.0f64);

@@ -12,7 +12,7 @@
 use nalgebra::{Point2, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
-use crate::pyramid::Pyramid;
+use crate::pyramid::{Pyramid, scharr_at};
 
 /// Point selection settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -125,14 +125,14 @@ pub struct SelectionScratch {
 /// Smallest eigenvalue of the structure tensor summed over a 3 × 3 window of level-1 gradients
 /// centred on `(u, v)` (level-1 pixels, inside the image by at least one pixel).
 fn corner_strength(pyramid: &Pyramid, u: usize, v: usize) -> f32 {
-    let (gu, gv) = (pyramid.gradient_u(1), pyramid.gradient_v(1));
+    let level = pyramid.level(1);
     let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
     for y in v - 1..=v + 1 {
-        let (ru, rv) = (&gu.row(y)[u - 1..=u + 1], &gv.row(y)[u - 1..=u + 1]);
-        for (&x, &y) in ru.iter().zip(rv) {
-            a += x * x;
-            b += x * y;
-            c += y * y;
+        for x in u - 1..=u + 1 {
+            let (gx, gy) = scharr_at(level, x, y);
+            a += gx * gx;
+            b += gx * gy;
+            c += gy * gy;
         }
     }
     // Per window pixel, so the threshold does not depend on the window.

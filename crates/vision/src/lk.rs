@@ -192,6 +192,41 @@ fn use_vector_kernels() -> bool {
     crate::lk_avx2::available()
 }
 
+/// Scharr gradients (grey levels per pixel) of the `side × stride` window whose samples, with a
+/// one-sample margin all round, `source` holds from its origin: into `gu` and `gv`, rows of
+/// `stride`.
+#[inline(never)]
+fn gradient_windows(source: &View, side: usize, stride: usize, gu: &mut [f32], gv: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if use_vector_kernels() {
+        crate::lk_avx2::gradient_windows(source, side, stride, gu, gv);
+        return;
+    }
+    let scale = 1.0 / 32.0;
+    {
+        {
+            let rows = gu.chunks_exact_mut(stride).zip(gv.chunks_exact_mut(stride));
+            for (i, (out_u, out_v)) in rows.enumerate().take(side) {
+                let (up, mid, down) = (
+                    source.row(i, stride + 2),
+                    source.row(i + 1, stride + 2),
+                    source.row(i + 2, stride + 2),
+                );
+                let left = up.iter().zip(mid).zip(down);
+                let right = up[2..].iter().zip(&mid[2..]).zip(&down[2..]);
+                let centre = up[1..].iter().zip(&down[1..]);
+                let taps = left.zip(right).zip(centre);
+                for ((o_u, o_v), ((((ul, ml), dl), ((ur, mr), dr)), (uc, dc))) in
+                    out_u.iter_mut().zip(out_v.iter_mut()).zip(taps)
+                {
+                    *o_u = scale * (3.0 * (ur - ul) + 10.0 * (mr - ml) + 3.0 * (dr - dl));
+                    *o_v = scale * (3.0 * (dl - ul) + 10.0 * (dc - uc) + 3.0 * (dr - ur));
+                }
+            }
+        }
+    }
+}
+
 /// Fills `out` (`side` rows of `stride`) with the bilinear window of `source` (`side + 1` rows
 /// of `stride + 1`), weights `w`.
 fn sample_window(source: &View, w: [f32; 4], side: usize, stride: usize, out: &mut [f32]) {
@@ -374,7 +409,9 @@ fn track_one_way(
     let half = ((side - 1) / 2) as f32;
     let area = (side * side) as f32;
     let stride = padded(side);
-    scratch.template.resize(side * stride, 0.0);
+    scratch
+        .template
+        .resize((side + 2) * padded(stride + 2), 0.0);
     scratch.template_u.resize(side * stride, 0.0);
     scratch.template_v.resize(side * stride, 0.0);
     // 1 on the window's columns, 0 on the padding that rounds rows up to whole vectors.
@@ -396,11 +433,7 @@ fn track_one_way(
         for level in (0..levels).rev() {
             let scale = 1.0 / (1u32 << level) as f32;
             let here = Point2::from(point.coords * scale);
-            let (image, gu, gv) = (
-                previous.level(level),
-                previous.gradient_u(level),
-                previous.gradient_v(level),
-            );
+            let image = previous.level(level);
             let (corner, w) = corner_and_weights(here - nalgebra::Vector2::repeat(half));
             let (width, height) = (image.width() as isize, image.height() as isize);
             if corner.0 < -(side as isize)
@@ -421,31 +454,47 @@ fn track_one_way(
                 mask,
                 ..
             } = &mut *scratch;
-            // On whole pixels (points chosen on the grid sit on them at every level) the
-            // template is the planes' own samples: no copy. Otherwise it is interpolated.
-            let whole = w == [1.0, 0.0, 0.0, 0.0] && inside(image, corner, side, stride);
-            let views = if whole {
-                let origin = corner.1 as usize * image.width() + corner.0 as usize;
-                [image, gu, gv].map(|plane| View {
-                    data: plane.data(),
-                    origin,
-                    row_stride: plane.width(),
-                })
-            } else {
-                for (plane, out) in [
-                    (image, &mut *template),
-                    (gu, &mut *template_u),
-                    (gv, &mut *template_v),
-                ] {
-                    let source = region(plane, corner, side + 1, stride + 1, patch);
-                    sample_window(&source, w, side, stride, out);
+            // The template's intensities, with a one-pixel margin for its gradients (Scharr
+            // on the window: the same as interpolating gradient planes, since both filters
+            // are linear and shift-invariant). On whole pixels (points chosen on the grid sit
+            // on them at every level) the intensities are the plane's own samples, read in
+            // place; otherwise they are interpolated.
+            let margin_corner = (corner.0 - 1, corner.1 - 1);
+            let wide = padded(stride + 2);
+            let whole =
+                w == [1.0, 0.0, 0.0, 0.0] && inside(image, margin_corner, side + 2, stride + 2);
+            let with_margin = if whole {
+                View {
+                    data: image.data(),
+                    origin: margin_corner.1 as usize * image.width() + margin_corner.0 as usize,
+                    row_stride: image.width(),
                 }
-                [&*template, &*template_u, &*template_v].map(|data| View {
-                    data,
+            } else {
+                let source = region(image, margin_corner, side + 3, wide + 1, patch);
+                sample_window(&source, w, side + 2, wide, template);
+                View {
+                    data: template,
+                    origin: 0,
+                    row_stride: wide,
+                }
+            };
+            gradient_windows(&with_margin, side, stride, template_u, template_v);
+            let views = [
+                View {
+                    origin: with_margin.origin + with_margin.row_stride + 1,
+                    ..with_margin
+                },
+                View {
+                    data: template_u,
                     origin: 0,
                     row_stride: stride,
-                })
-            };
+                },
+                View {
+                    data: template_v,
+                    origin: 0,
+                    row_stride: stride,
+                },
+            ];
             let (a11, a12, a22) = structure_sums(&views[1], &views[2], mask, side, stride);
             let det = a11 * a22 - a12 * a12;
             let min_eigenvalue =

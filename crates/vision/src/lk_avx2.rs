@@ -221,3 +221,71 @@ unsafe fn mismatch_avx2(
     }
     (lane_sum(su), lane_sum(sv))
 }
+
+/// Scharr gradients of a window from its samples with a one-sample margin, in the portable
+/// loop's order: `gu = s · ((3 (ur − ul) + 10 (mr − ml)) + 3 (dr − dl))`,
+/// `gv = s · ((3 (dl − ul) + 10 (dc − uc)) + 3 (dr − ur))`.
+pub(crate) fn gradient_windows(
+    source: &View,
+    side: usize,
+    stride: usize,
+    gu: &mut [f32],
+    gv: &mut [f32],
+) {
+    assert!(
+        available()
+            && stride.is_multiple_of(LANES)
+            && source.holds(side + 2, stride + 2)
+            && gu.len() >= side * stride
+            && gv.len() >= side * stride
+    );
+    // SAFETY: AVX2 is present and the lengths were checked above.
+    unsafe { gradient_windows_avx2(source, side, stride, gu, gv) }
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn gradient_windows_avx2(
+    source: &View,
+    side: usize,
+    stride: usize,
+    gu: &mut [f32],
+    gv: &mut [f32],
+) {
+    let base = source.data.as_ptr();
+    let (out_u, out_v) = (gu.as_mut_ptr(), gv.as_mut_ptr());
+    let (three, ten, scale) = (
+        _mm256_set1_ps(3.0),
+        _mm256_set1_ps(10.0),
+        _mm256_set1_ps(1.0 / 32.0),
+    );
+    for i in 0..side {
+        let up = source.origin + i * source.row_stride;
+        let (mid, down) = (up + source.row_stride, up + 2 * source.row_stride);
+        for j in (0..stride).step_by(LANES) {
+            // SAFETY: the last load ends at row i + 2, column j + 2 + 8 ≤ stride + 2, inside
+            // the checked `side + 2` rows of `stride + 2`; the outputs hold side·stride.
+            unsafe {
+                let load = |k: usize| _mm256_loadu_ps(base.add(k));
+                let (ul, ur, uc) = (load(up + j), load(up + j + 2), load(up + j + 1));
+                let (ml, mr) = (load(mid + j), load(mid + j + 2));
+                let (dl, dr, dc) = (load(down + j), load(down + j + 2), load(down + j + 1));
+                let su = _mm256_add_ps(
+                    _mm256_add_ps(
+                        _mm256_mul_ps(three, _mm256_sub_ps(ur, ul)),
+                        _mm256_mul_ps(ten, _mm256_sub_ps(mr, ml)),
+                    ),
+                    _mm256_mul_ps(three, _mm256_sub_ps(dr, dl)),
+                );
+                let sv = _mm256_add_ps(
+                    _mm256_add_ps(
+                        _mm256_mul_ps(three, _mm256_sub_ps(dl, ul)),
+                        _mm256_mul_ps(ten, _mm256_sub_ps(dc, uc)),
+                    ),
+                    _mm256_mul_ps(three, _mm256_sub_ps(dr, ur)),
+                );
+                _mm256_storeu_ps(out_u.add(i * stride + j), _mm256_mul_ps(scale, su));
+                _mm256_storeu_ps(out_v.add(i * stride + j), _mm256_mul_ps(scale, sv));
+            }
+        }
+    }
+}

@@ -4,21 +4,17 @@
 //! `[1 4 6 4 1]/16` in each direction and keeps every second pixel (OpenCV's `pyrDown`, border
 //! reflected about the edge pixel), so level `L` pixel `(u, v)` sits at `(2^L u, 2^L v)` of level 0.
 //! Gradients are Scharr's `[3 10 3] ⊗ [−1 0 1] / 32`, in grey levels per pixel, border
-//! replicated.
+//! replicated, taken where needed ([`scharr_at`]; Lucas–Kanade filters its windows).
 
 use crate::image::{GrayImageRef, Plane};
 
-/// The levels of one frame and their gradients; buffers are reused from frame to frame.
+/// The levels of one frame; buffers are reused from frame to frame. Gradients are taken where
+/// they are needed ([`scharr_at`], and over tracking windows in `lk`), not over whole levels.
 #[derive(Debug, Clone, Default)]
 pub struct Pyramid {
     levels: Vec<Plane>,
-    gradient_u: Vec<Plane>,
-    gradient_v: Vec<Plane>,
     /// Row scratch for the separable blur.
     scratch: Plane,
-    /// Row scratch for the separable Scharr filter.
-    smooth: Vec<f32>,
-    diff: Vec<f32>,
 }
 
 /// Reflects an index about the edge pixel into `0..n` (`…2 1 | 0 1 2 … n−1 | n−2…`).
@@ -39,8 +35,8 @@ fn reflect(i: isize, n: usize) -> usize {
 }
 
 impl Pyramid {
-    /// Builds `levels` levels (≥ 1) of `frame`, with gradients. Levels stop early when the image
-    /// would shrink below 8 pixels a side.
+    /// Builds `levels` levels (≥ 1) of `frame`. Levels stop early when the image would shrink
+    /// below 8 pixels a side.
     pub fn build(&mut self, frame: &GrayImageRef, levels: usize) {
         crate::simd::with_wide_vectors(
             #[inline(always)]
@@ -52,8 +48,6 @@ impl Pyramid {
     fn build_levels(&mut self, frame: &GrayImageRef, levels: usize) {
         let levels = levels.max(1);
         self.levels.resize_with(levels, Plane::default);
-        self.gradient_u.resize_with(levels, Plane::default);
-        self.gradient_v.resize_with(levels, Plane::default);
         let base = &mut self.levels[0];
         base.resize(frame.width, frame.height);
         for (out, &p) in base.data_mut().iter_mut().zip(frame.pixels) {
@@ -70,17 +64,6 @@ impl Pyramid {
             built += 1;
         }
         self.levels.truncate(built);
-        self.gradient_u.truncate(built);
-        self.gradient_v.truncate(built);
-        for l in 0..built {
-            scharr(
-                &self.levels[l],
-                &mut self.gradient_u[l],
-                &mut self.gradient_v[l],
-                &mut self.smooth,
-                &mut self.diff,
-            );
-        }
     }
 
     /// Number of levels built.
@@ -91,16 +74,6 @@ impl Pyramid {
     /// Level `l`'s intensities.
     pub fn level(&self, l: usize) -> &Plane {
         &self.levels[l]
-    }
-
-    /// Level `l`'s gradient along `u` (grey levels per pixel).
-    pub fn gradient_u(&self, l: usize) -> &Plane {
-        &self.gradient_u[l]
-    }
-
-    /// Level `l`'s gradient along `v` (grey levels per pixel).
-    pub fn gradient_v(&self, l: usize) -> &Plane {
-        &self.gradient_v[l]
     }
 }
 
@@ -154,62 +127,21 @@ fn downsample(finer: &Plane, coarser: &mut Plane, rows: &mut Plane) {
     }
 }
 
-/// Scharr gradients of `image` (grey levels per pixel), border replicated. Separable: per row,
-/// the vertical smoothing `3 up + 10 mid + 3 down` and difference `down − up`, then the
-/// horizontal difference of the first and smoothing of the second (two-slice loops that
-/// vectorise).
-#[inline(always)]
-fn scharr(
-    image: &Plane,
-    gu: &mut Plane,
-    gv: &mut Plane,
-    smooth: &mut Vec<f32>,
-    diff: &mut Vec<f32>,
-) {
-    let (w, h) = (image.width(), image.height());
-    gu.resize(w, h);
-    gv.resize(w, h);
-    if w == 0 || h == 0 {
-        return;
-    }
+/// Scharr's gradient `(∂/∂u, ∂/∂v)` of `plane` at pixel `(u, v)` (grey levels per pixel),
+/// border replicated.
+pub fn scharr_at(plane: &Plane, u: usize, v: usize) -> (f32, f32) {
+    let (w, h) = (plane.width(), plane.height());
+    let (l, r) = (u.saturating_sub(1), (u + 1).min(w - 1));
+    let (up, mid, down) = (
+        plane.row(v.saturating_sub(1)),
+        plane.row(v),
+        plane.row((v + 1).min(h - 1)),
+    );
     let scale = 1.0 / 32.0;
-    smooth.resize(w, 0.0);
-    diff.resize(w, 0.0);
-    for v in 0..h {
-        let up = image.row(v.saturating_sub(1));
-        let mid = image.row(v);
-        let down = image.row((v + 1).min(h - 1));
-        for (s, ((a, b), c)) in smooth.iter_mut().zip(up.iter().zip(mid).zip(down)) {
-            *s = 3.0 * a + 10.0 * b + 3.0 * c;
-        }
-        for (d, (a, c)) in diff.iter_mut().zip(up.iter().zip(down)) {
-            *d = c - a;
-        }
-        let out_u = &mut gu.data_mut()[v * w..(v + 1) * w];
-        if w >= 3 {
-            for (o, (l, r)) in out_u[1..w - 1]
-                .iter_mut()
-                .zip(smooth.iter().zip(&smooth[2..]))
-            {
-                *o = scale * (r - l);
-            }
-        }
-        out_u[0] = scale * (smooth[1.min(w - 1)] - smooth[0]);
-        out_u[w - 1] = scale * (smooth[w - 1] - smooth[w.saturating_sub(2)]);
-        let out_v = &mut gv.data_mut()[v * w..(v + 1) * w];
-        if w >= 3 {
-            let taps = diff.iter().zip(&diff[1..]).zip(&diff[2..]);
-            for (o, ((l, c), r)) in out_v[1..w - 1].iter_mut().zip(taps) {
-                *o = scale * (3.0 * l + 10.0 * c + 3.0 * r);
-            }
-        }
-        let edge_v = |u: usize| {
-            let (l, r) = (u.saturating_sub(1), (u + 1).min(w - 1));
-            scale * (3.0 * diff[l] + 10.0 * diff[u] + 3.0 * diff[r])
-        };
-        out_v[0] = edge_v(0);
-        out_v[w - 1] = edge_v(w - 1);
-    }
+    (
+        scale * (3.0 * (up[r] - up[l]) + 10.0 * (mid[r] - mid[l]) + 3.0 * (down[r] - down[l])),
+        scale * (3.0 * (down[l] - up[l]) + 10.0 * (down[u] - up[u]) + 3.0 * (down[r] - up[r])),
+    )
 }
 
 #[cfg(test)]
@@ -244,8 +176,7 @@ mod tests {
             // Away from the borders, where replication and reflection bend the plane.
             for v in 3..h - 3 {
                 for u in 3..w - 3 {
-                    let gu = pyramid.gradient_u(l).row(v)[u];
-                    let gv = pyramid.gradient_v(l).row(v)[u];
+                    let (gu, gv) = scharr_at(pyramid.level(l), u, v);
                     assert!(
                         (gu - 2.0 * scale).abs() < 0.06,
                         "level {l} ({u}, {v}): {gu}"
@@ -304,6 +235,6 @@ mod tests {
             },
             3,
         );
-        assert_eq!(pyramid.gradient_u(0).data(), &[0.0]);
+        assert_eq!(scharr_at(pyramid.level(0), 0, 0), (0.0, 0.0));
     }
 }
