@@ -12,7 +12,7 @@
 use nalgebra::{Point2, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
-use crate::pyramid::{Pyramid, scharr_at};
+use crate::pyramid::Pyramid;
 
 /// Point selection settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -126,10 +126,27 @@ pub struct SelectionScratch {
 /// centred on `(u, v)` (level-1 pixels, inside the image by at least one pixel).
 fn corner_strength(pyramid: &Pyramid, u: usize, v: usize) -> f32 {
     let level = pyramid.level(1);
+    // The 5 × 5 block around (u, v), border replicated: the nine Scharr gradients of the 3 × 3
+    // window come from it.
+    let (w, h) = (level.width(), level.height());
+    let mut block = [[0.0f32; 5]; 5];
+    for (dy, row) in block.iter_mut().enumerate() {
+        let y = (v + dy).saturating_sub(2).min(h - 1);
+        let samples = level.row(y);
+        for (dx, value) in row.iter_mut().enumerate() {
+            *value = samples[(u + dx).saturating_sub(2).min(w - 1)];
+        }
+    }
+    let scale = 1.0 / 32.0;
     let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
-    for y in v - 1..=v + 1 {
-        for x in u - 1..=u + 1 {
-            let (gx, gy) = scharr_at(level, x, y);
+    for y in 1..4 {
+        let (up, mid, down) = (&block[y - 1], &block[y], &block[y + 1]);
+        for x in 1..4 {
+            let (l, r) = (x - 1, x + 1);
+            let gx = scale
+                * (3.0 * (up[r] - up[l]) + 10.0 * (mid[r] - mid[l]) + 3.0 * (down[r] - down[l]));
+            let gy = scale
+                * (3.0 * (down[l] - up[l]) + 10.0 * (down[x] - up[x]) + 3.0 * (down[r] - up[r]));
             a += gx * gx;
             b += gx * gy;
             c += gy * gy;
