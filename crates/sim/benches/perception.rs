@@ -1,8 +1,9 @@
 //! Perception benchmarks on rendered 640 × 480 frames, one core: the whole per-frame pipeline
 //! (grey conversion, pyramid, point selection, Lucas–Kanade on 300 points with 21 × 21 windows
 //! and 3 levels, the red square, q, W) and its parts. Issue 4's target: the whole pipeline at
-//! ≥ 1.5× the throughput of OpenCV's `calcOpticalFlowPyrLK` alone on the same frames
-//! (`tools/compare_lk_opencv.py` times both side by side).
+//! ≥ 1.5× the throughput of OpenCV's `calcOpticalFlowPyrLK` alone on the same frames, which
+//! `tools/compare_lk_opencv.py` measures side by side on a landing's frames (OpenCV took about
+//! 2.4–2.6 ms per frame here).
 //!
 //! Run with `cargo bench -p deckland-sim --bench perception`. The frames: 4 m above the deck,
 //! tilted, moving 0.5 m/s and turning 0.6 rad/s, at 30 frames/s, with sensor noise.

@@ -27,26 +27,3 @@ pub fn with_wide_vectors<R>(f: impl FnOnce() -> R) -> R {
     }
     f()
 }
-
-/// [`with_wide_vectors`] for a small kernel called many times from a larger function: the
-/// kernel is compiled as a function of its own (the vectoriser does best on small functions).
-#[inline(always)]
-pub fn with_wide_vectors_outlined<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        #[inline(never)]
-        fn run<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { run(f) };
-        }
-    }
-    #[inline(never)]
-    fn portable<R>(f: impl FnOnce() -> R) -> R {
-        f()
-    }
-    portable(f)
-}
