@@ -412,3 +412,54 @@ fn a_square_cut_by_the_border_gives_no_false_corner() {
         "{partial_frames} {reported}"
     );
 }
+
+#[test]
+fn q_at_close_range_where_the_lens_bows_the_square() {
+    // 1.2–2 m up the square spans 250–400 px, and the barrel lens bows its sides by 1–3 px:
+    // the detector judges and fits them in ideal pixels.
+    let model = camera();
+    let renderer = renderer(Vector2::zeros());
+    let mut perception =
+        Perception::new(model, CameraMount::default(), PerceptionConfig::default());
+    let mut frame = RgbImage::new(1, 1);
+    let (mut worst, mut seen): (f64, usize) = (0.0, 0);
+    for (k, height) in [1.2, 1.35, 1.5, 1.7, 2.0].into_iter().enumerate() {
+        let attitude = UnitQuaternion::from_euler_angles(0.03, -0.04, 0.2 + 0.1 * k as f64);
+        let position = Vector3::new(0.05, -0.08, -height);
+        let view = level_view(position, attitude);
+        renderer.render_rgb(&[view], k as u64, &mut frame);
+        let imu = ImuState {
+            world_from_body: attitude,
+            gyro_mean_in_body_radps: Vector3::zeros(),
+        };
+        let rgb = RgbImageRef {
+            width: 640,
+            height: 480,
+            pixels: frame.as_raw(),
+        };
+        let m = perception.process(&rgb, k as f64, &imu).unwrap();
+        let truth = frame_truth(
+            &model,
+            &CameraMount::default(),
+            &TargetLayout::paper_default(),
+            &view,
+        );
+        assert!(
+            truth
+                .landmarks_px
+                .iter()
+                .all(|p| p.is_some_and(|p| model.contains(&p)))
+        );
+        eprintln!("at {height} m: {} corners", m.landmarks_seen);
+        seen += m.landmarks_seen;
+        let q_true = attitude.inverse_transform_vector(&-position) / height;
+        let error = (m.q_in_body.unwrap() - q_true).norm() / q_true.norm();
+        worst = worst.max(error);
+    }
+    eprintln!(
+        "q at 1.2–2 m: worst error {:.3} % of |q|, {seen} of 20 corners",
+        100.0 * worst
+    );
+    assert!(worst <= 0.005, "worst q error {worst}");
+    assert!(seen >= 18, "{seen} corners of 20");
+}

@@ -197,8 +197,20 @@ const CORNER_VERTEX_PX: f64 = DP_EPS_PX + 2.0;
 /// A corner needs a traced boundary pixel within this distance, pixels (visible corners are
 /// within ~1.45 px, see the tests).
 const CORNER_CONTOUR_PX: f64 = 1.8;
+/// Sides longer than this are refitted through the lens, pixels.
+const LENS_REFIT_MIN_SIDE_PX: f64 = 150.0;
 /// Smallest other red component that can reveal an occluder edge posing as a side, pixels.
 const MIN_OTHER_RED_PX: usize = 3;
+
+/// The lens between image pixels and ideal (distortion-free) pixels: with it, the square's
+/// sides, straight in ideal pixels but bowed by the lens in the image, are tested for
+/// straightness and fitted where they are straight.
+pub trait LensMap {
+    /// The ideal pixel of an image pixel; `None` where the lens cannot be inverted.
+    fn ideal_from_image(&self, pixel: Point2<f64>) -> Option<Point2<f64>>;
+    /// The image pixel of an ideal pixel; `None` outside the lens model.
+    fn image_from_ideal(&self, pixel: Point2<f64>) -> Option<Point2<f64>>;
+}
 
 /// Detects the red square and its corners in `image`.
 ///
@@ -209,6 +221,17 @@ pub fn detect_red_square(
     image: &RgbImageRef,
     config: &LandmarkConfig,
     scratch: &mut LandmarkScratch,
+) -> Result<Option<DetectedSquare>, LandmarkError> {
+    detect_red_square_through(image, config, scratch, None)
+}
+
+/// [`detect_red_square`] for a camera with lens distortion: sides are tested for straightness
+/// and fitted in ideal pixels, and the corners mapped back to the image.
+pub fn detect_red_square_through(
+    image: &RgbImageRef,
+    config: &LandmarkConfig,
+    scratch: &mut LandmarkScratch,
+    lens: Option<&dyn LensMap>,
 ) -> Result<Option<DetectedSquare>, LandmarkError> {
     let expected = image.width.saturating_mul(image.height).saturating_mul(3);
     if image.pixels.len() != expected {
@@ -279,7 +302,7 @@ pub fn detect_red_square(
         values,
         pts,
     };
-    measure_sides(&img, contour, vertices, &mut bufs, edges, edge_pts);
+    measure_sides(&img, contour, vertices, &mut bufs, edges, edge_pts, lens);
     if edges.is_empty() {
         return Ok(Some(square));
     }
@@ -288,6 +311,14 @@ pub fn detect_red_square(
     };
     flag_red_beyond_sides(&mut sides, edges, &comp);
     square.corners_px = corners_from_sides(&sides, edges, contour, &img, config.border_margin_px);
+    // The lens bows a side by a fraction of a pixel below ~150 px: refit only longer ones.
+    if let Some(lens) = lens
+        && edges
+            .iter()
+            .any(|e| e.class.is_some() && e.len > LENS_REFIT_MIN_SIDE_PX)
+    {
+        refit_through_lens(&mut square.corners_px, &sides, edges, edge_pts, lens);
+    }
     Ok(Some(square))
 }
 
@@ -931,6 +962,7 @@ fn measure_sides(
     bufs: &mut FitBufs,
     edges: &mut Vec<Edge>,
     edge_pts: &mut Vec<V2>,
+    lens: Option<&dyn LensMap>,
 ) {
     edges.clear();
     edge_pts.clear();
@@ -987,9 +1019,13 @@ fn measure_sides(
         let Some(fit) = refine_pass(img, &first.line, (t0, t1), 3, bufs) else {
             continue;
         };
-        if fit.inliers < 6
-            || (fit.inliers as f64) < 0.6 * fit.valid as f64
-            || fit.rms > MAX_SIDE_RMS_PX
+        // Straightness is judged where the side is straight: in ideal pixels, with a lens
+        // (only needed when the side looks bowed in the image: the lens bends long sides).
+        let rms = match lens {
+            Some(lens) if fit.rms > MAX_SIDE_RMS_PX => ideal_rms(bufs.pts, lens, fit.line.n),
+            _ => fit.rms,
+        };
+        if fit.inliers < 6 || (fit.inliers as f64) < 0.6 * fit.valid as f64 || rms > MAX_SIDE_RMS_PX
         {
             continue;
         }
@@ -1018,6 +1054,58 @@ fn measure_sides(
 
 // ---------------------------------------------------------------------------------------------
 // Step 6: sides, order, corners.
+
+/// Edge points in ideal pixels (points the lens cannot map are left out).
+fn to_ideal(pts: &[V2], lens: &dyn LensMap) -> Vec<V2> {
+    pts.iter()
+        .filter_map(|p| lens.ideal_from_image(Point2::new(p.x, p.y)))
+        .map(|p| p.coords)
+        .collect()
+}
+
+/// RMS distance of `pts` (image pixels) from their line fitted in ideal pixels.
+fn ideal_rms(pts: &[V2], lens: &dyn LensMap, n_ref: V2) -> f64 {
+    let ideal = to_ideal(pts, lens);
+    fit_line(&ideal, n_ref).map_or(f64::INFINITY, |line| {
+        (ideal.iter().map(|p| line.dist(*p).powi(2)).sum::<f64>() / ideal.len() as f64).sqrt()
+    })
+}
+
+/// Moves each reported corner to the intersection of its two sides fitted in ideal pixels,
+/// mapped back to the image (the corners found with straight lines in the image are off by a
+/// fraction of the sides' bow).
+fn refit_through_lens(
+    corners: &mut [Option<Point2<f64>>; 4],
+    sides: &Sides,
+    edges: &[Edge],
+    edge_pts: &[V2],
+    lens: &dyn LensMap,
+) {
+    let side_line = |k: usize| -> Option<Line> {
+        let pts: Vec<V2> = edges
+            .iter()
+            .filter(|e| e.class == Some(k))
+            .flat_map(|e| edge_pts[e.pts_lo..e.pts_hi].iter().copied())
+            .collect();
+        fit_line(&to_ideal(&pts, lens), sides.lines[k]?.n)
+    };
+    for (j, corner) in corners.iter_mut().enumerate() {
+        if corner.is_none() {
+            continue;
+        }
+        let ka = (sides.top_class + j) % 4;
+        let refined = side_line(ka)
+            .zip(side_line((ka + 1) % 4))
+            .and_then(|(a, b)| intersect(&a, &b))
+            .and_then(|x| lens.image_from_ideal(Point2::new(x.x, x.y)));
+        // A refit that lands far from the image-space corner is not trusted.
+        if let (Some(r), Some(c)) = (refined, *corner)
+            && (r - c).norm() < 3.0
+        {
+            *corner = Some(r);
+        }
+    }
+}
 
 fn normal_angle_deg(n: V2) -> f64 {
     n.y.atan2(n.x).to_degrees()

@@ -13,7 +13,7 @@ use crate::error::VisionError;
 use crate::features::{AnnulusGrid, SelectionParams, SelectionScratch, select_points};
 use crate::flow::{BearingPair, FlowContext, FlowEstimator, FlowScratch, estimate_w};
 use crate::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
-use crate::landmarks::{LandmarkConfig, LandmarkScratch, detect_red_square};
+use crate::landmarks::{LandmarkConfig, LandmarkScratch, LensMap, detect_red_square_through};
 use crate::lk::{LkParams, LkScratch, TrackStatus, track};
 use crate::pyramid::Pyramid;
 
@@ -199,8 +199,14 @@ impl Perception {
         let eta = imu.world_from_body.inverse_transform_vector(&Vector3::z());
 
         // q from the red square.
-        let square = detect_red_square(frame, &self.config.landmarks, &mut self.landmark_scratch)
-            .map_err(|e| VisionError::FrameBuffer {
+        let lens = (!self.camera.distortion().is_none()).then_some(&self.camera as &dyn LensMap);
+        let square = detect_red_square_through(
+            frame,
+            &self.config.landmarks,
+            &mut self.landmark_scratch,
+            lens,
+        )
+        .map_err(|e| VisionError::FrameBuffer {
             expected: 3 * width * height,
             actual: match e {
                 crate::landmarks::LandmarkError::BufferSize { actual, .. } => actual,
@@ -305,5 +311,29 @@ impl Perception {
             corners_px,
             estimator: self.config.estimator,
         })
+    }
+}
+
+/// The camera's lens for the red-square detector: ideal pixels are the pinhole projection of
+/// the undistorted ray with the same intrinsics.
+impl LensMap for CameraModel {
+    fn ideal_from_image(&self, pixel: Point2<f64>) -> Option<Point2<f64>> {
+        let ray = self.pixel_to_ray(&pixel)?;
+        let k = self.intrinsics();
+        (ray.z > 1e-9).then(|| {
+            Point2::new(
+                k.fx_px * ray.x / ray.z + k.cx_px,
+                k.fy_px * ray.y / ray.z + k.cy_px,
+            )
+        })
+    }
+
+    fn image_from_ideal(&self, pixel: Point2<f64>) -> Option<Point2<f64>> {
+        let k = self.intrinsics();
+        self.project(&Vector3::new(
+            (pixel.x - k.cx_px) / k.fx_px,
+            (pixel.y - k.cy_px) / k.fy_px,
+            1.0,
+        ))
     }
 }
