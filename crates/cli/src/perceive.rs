@@ -73,27 +73,38 @@ struct ImuSample {
     attitude: UnitQuaternion<f64>,
 }
 
-fn read_frames(dir: &Path) -> anyhow::Result<Vec<FrameEntry>> {
-    let list = dir.join("frames.csv");
+/// A CSV file with a header row, and the positions of the `names` columns in it (in any order,
+/// others ignored); a missing column is an input error naming the file.
+fn open_csv<const N: usize>(
+    path: &Path,
+    names: [&str; N],
+) -> anyhow::Result<(csv::Reader<fs::File>, [usize; N])> {
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_path(&list)
-        .with_context(|| format!("cannot read {}", list.display()))
+        .from_path(path)
+        .with_context(|| format!("cannot read {}", path.display()))
         .map_err(input_error)?;
     let headers = reader
         .headers()
-        .with_context(|| format!("{}: cannot read the header", list.display()))
+        .with_context(|| format!("{}: cannot read the header", path.display()))
         .map_err(input_error)?
         .clone();
-    let column = |name: &str| {
-        headers.iter().position(|h| h == name).ok_or_else(|| {
+    let mut columns = [0usize; N];
+    for (c, name) in columns.iter_mut().zip(names) {
+        *c = headers.iter().position(|h| h == name).ok_or_else(|| {
             input_error(anyhow!(
-                "{}: line 1: no `{name}` column (columns must be t_s,file)",
-                list.display()
+                "{}: line 1: no `{name}` column (columns must be {})",
+                path.display(),
+                names.join(",")
             ))
-        })
-    };
-    let (t_column, file_column) = (column("t_s")?, column("file")?);
+        })?;
+    }
+    Ok((reader, columns))
+}
+
+fn read_frames(dir: &Path) -> anyhow::Result<Vec<FrameEntry>> {
+    let list = dir.join("frames.csv");
+    let (mut reader, [t_column, file_column]) = open_csv(&list, ["t_s", "file"])?;
     let mut frames: Vec<FrameEntry> = Vec::new();
     for (index, record) in reader.records().enumerate() {
         let line = index + 2;
@@ -129,16 +140,6 @@ fn read_frames(dir: &Path) -> anyhow::Result<Vec<FrameEntry>> {
 }
 
 fn read_imu(path: &Path) -> anyhow::Result<Vec<ImuSample>> {
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .with_context(|| format!("cannot read {}", path.display()))
-        .map_err(input_error)?;
-    let headers = reader
-        .headers()
-        .with_context(|| format!("{}: cannot read the header", path.display()))
-        .map_err(input_error)?
-        .clone();
     let names = [
         "t_s",
         "gyro_x_rps",
@@ -149,16 +150,7 @@ fn read_imu(path: &Path) -> anyhow::Result<Vec<ImuSample>> {
         "qy",
         "qz",
     ];
-    let mut columns = [0usize; 8];
-    for (c, name) in columns.iter_mut().zip(names) {
-        *c = headers.iter().position(|h| h == name).ok_or_else(|| {
-            input_error(anyhow!(
-                "{}: line 1: no `{name}` column (columns must be {})",
-                path.display(),
-                names.join(",")
-            ))
-        })?;
-    }
+    let (mut reader, columns) = open_csv(path, names)?;
     let mut samples: Vec<ImuSample> = Vec::new();
     for (index, record) in reader.records().enumerate() {
         let line = index + 2;

@@ -126,6 +126,16 @@ impl View<'_> {
     }
 }
 
+/// Whether a window of `side` pixels with top-left `corner` has left `plane` altogether
+/// (OpenCV's test: the point is then lost).
+fn window_off_image(plane: &Plane, corner: (isize, isize), side: usize) -> bool {
+    let side = side as isize;
+    corner.0 < -side
+        || corner.0 >= plane.width() as isize
+        || corner.1 < -side
+        || corner.1 >= plane.height() as isize
+}
+
 /// Whether a window with top-left `corner` reading `rows × columns` samples lies inside
 /// `plane`.
 fn inside(plane: &Plane, corner: (isize, isize), rows: usize, columns: usize) -> bool {
@@ -435,12 +445,7 @@ fn track_one_way(
             let here = Point2::from(point.coords * scale);
             let image = previous.level(level);
             let (corner, w) = corner_and_weights(here - nalgebra::Vector2::repeat(half));
-            let (width, height) = (image.width() as isize, image.height() as isize);
-            if corner.0 < -(side as isize)
-                || corner.0 >= width
-                || corner.1 < -(side as isize)
-                || corner.1 >= height
-            {
+            if window_off_image(image, corner, side) {
                 if level == 0 {
                     outcome = TrackStatus::OutOfImage;
                 }
@@ -515,11 +520,7 @@ fn track_one_way(
             for iteration in 0..params.max_iterations {
                 let (corner, w) = corner_and_weights(estimate - nalgebra::Vector2::repeat(half));
                 let next_image = next.level(level);
-                if corner.0 < -(side as isize)
-                    || corner.0 >= next_image.width() as isize
-                    || corner.1 < -(side as isize)
-                    || corner.1 >= next_image.height() as isize
-                {
+                if window_off_image(next_image, corner, side) {
                     if level == 0 {
                         outcome = TrackStatus::OutOfImage;
                     }
@@ -586,6 +587,28 @@ mod tests {
             .collect()
     }
 
+    /// `track` with fresh buffers: the tracked positions and their status.
+    fn track_points(
+        params: &LkParams,
+        before: &Pyramid,
+        after: &Pyramid,
+        points: &[Point2<f32>],
+        initial: Option<&[Point2<f32>]>,
+    ) -> (Vec<Point2<f32>>, Vec<TrackStatus>) {
+        let (mut tracked, mut status, mut scratch) = (Vec::new(), Vec::new(), LkScratch::default());
+        track(
+            params,
+            before,
+            after,
+            points,
+            initial,
+            &mut tracked,
+            &mut status,
+            &mut scratch,
+        );
+        (tracked, status)
+    }
+
     fn pyramid(pixels: &[u8], width: usize, height: usize) -> Pyramid {
         let mut p = Pyramid::default();
         p.build(
@@ -608,19 +631,10 @@ mod tests {
                 (0..5).map(move |j| Point2::new(40.0 + 24.0 * i as f32, 30.0 + 24.0 * j as f32))
             })
             .collect();
-        let (mut tracked, mut status, mut scratch) = (Vec::new(), Vec::new(), LkScratch::default());
         for (du, dv) in [(0.3, -0.2), (2.6, 1.4), (-6.3, 4.1), (9.0, -7.5)] {
             let after = pyramid(&textured(w, h, du, dv), w, h);
-            track(
-                &LkParams::default(),
-                &before,
-                &after,
-                &points,
-                None,
-                &mut tracked,
-                &mut status,
-                &mut scratch,
-            );
+            let (tracked, status) =
+                track_points(&LkParams::default(), &before, &after, &points, None);
             for ((p, t), s) in points.iter().zip(&tracked).zip(&status) {
                 assert_eq!(*s, TrackStatus::Tracked, "shift ({du}, {dv}) at {p:?}");
                 let error = ((t.x - p.x) as f64 - du).hypot((t.y - p.y) as f64 - dv);
@@ -644,18 +658,8 @@ mod tests {
             .collect();
         let run = |portable: bool| {
             PORTABLE_ONLY.set(portable);
-            let (mut tracked, mut status, mut scratch) =
-                (Vec::new(), Vec::new(), LkScratch::default());
-            track(
-                &LkParams::default(),
-                &before,
-                &after,
-                &points,
-                None,
-                &mut tracked,
-                &mut status,
-                &mut scratch,
-            );
+            let (tracked, status) =
+                track_points(&LkParams::default(), &before, &after, &points, None);
             PORTABLE_ONLY.set(false);
             (tracked, status)
         };
@@ -685,30 +689,12 @@ mod tests {
         let before = pyramid(&flat, w, h);
         let after = pyramid(&flat, w, h);
         let points = [Point2::new(30.0, 30.0), Point2::new(80.0, 60.0)];
-        let (mut tracked, mut status, mut scratch) = (Vec::new(), Vec::new(), LkScratch::default());
-        track(
-            &LkParams::default(),
-            &before,
-            &after,
-            &points,
-            None,
-            &mut tracked,
-            &mut status,
-            &mut scratch,
-        );
+        let (_, status) = track_points(&LkParams::default(), &before, &after, &points, None);
         assert_eq!(status, [TrackStatus::LowTexture, TrackStatus::Tracked]);
         // Far off the image: out.
         let guess = [Point2::new(30.0, 30.0), Point2::new(80.0 + 500.0, 60.0)];
-        track(
-            &LkParams::default(),
-            &before,
-            &after,
-            &points,
-            Some(&guess),
-            &mut tracked,
-            &mut status,
-            &mut scratch,
-        );
+        let (_, status) =
+            track_points(&LkParams::default(), &before, &after, &points, Some(&guess));
         assert_eq!(status[1], TrackStatus::OutOfImage);
     }
 
@@ -729,30 +715,11 @@ mod tests {
             forward_backward_px: Some(0.5),
             ..LkParams::default()
         };
-        let (mut tracked, mut status, mut scratch) = (Vec::new(), Vec::new(), LkScratch::default());
-        track(
-            &params,
-            &before,
-            &after,
-            &points,
-            None,
-            &mut tracked,
-            &mut status,
-            &mut scratch,
-        );
+        let (_, status) = track_points(&params, &before, &after, &points, None);
         assert_eq!(status[0], TrackStatus::Tracked);
         assert_eq!(status[1], TrackStatus::ForwardBackward);
         // Without the check the same point passes as tracked.
-        track(
-            &LkParams::default(),
-            &before,
-            &after,
-            &points,
-            None,
-            &mut tracked,
-            &mut status,
-            &mut scratch,
-        );
+        let (_, status) = track_points(&LkParams::default(), &before, &after, &points, None);
         assert_eq!(status[1], TrackStatus::Tracked);
     }
 }

@@ -229,20 +229,3 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         Self::lerp(finer, coarser, blend)
     }
 }
-
-/// Runs `f` compiled for AVX2 where the CPU has it: `f` is inlined into a function built with
-/// the feature, so its loops vectorise eight floats wide. Plain IEEE arithmetic gives the same
-/// results either way (no fused multiply-adds are enabled).
-#[inline(always)]
-pub(in crate::camera) fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-    #[target_feature(enable = "avx2")]
-    fn run<R>(f: impl FnOnce() -> R) -> R {
-        f()
-    }
-    if available() {
-        // SAFETY: AVX2 is present.
-        unsafe { run(f) }
-    } else {
-        f()
-    }
-}

@@ -21,17 +21,15 @@ thread_local! {
     pub(super) static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// Runs `f` compiled for the widest vector unit the CPU has (see `avx2::with_avx2`).
+/// Runs `f` compiled for the widest vector unit the CPU has (`deckland_vision::simd`), or as
+/// is when tests ask for the portable path.
 #[inline(always)]
 pub(super) fn with_wide_vectors<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    {
-        avx2::with_avx2(f)
+    #[cfg(test)]
+    if PORTABLE_ONLY.get() {
+        return f();
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        f()
-    }
+    deckland_vision::simd::with_wide_vectors(f)
 }
 
 /// How coordinates outside the texture are treated.
