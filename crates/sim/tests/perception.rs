@@ -415,17 +415,21 @@ fn a_square_cut_by_the_border_gives_no_false_corner() {
 
 #[test]
 fn q_at_close_range_where_the_lens_bows_the_square() {
-    // 1.2–2 m up the square spans 250–400 px, and the barrel lens bows its sides by 1–3 px:
-    // the detector judges and fits them in ideal pixels.
+    // 0.85–2 m up the square spans 160–380 px, and the barrel lens bows its sides by up to
+    // ~6 px: the detector judges, groups and intersects them in ideal pixels.
     let model = camera();
     let renderer = renderer(Vector2::zeros());
     let mut perception =
         Perception::new(model, CameraMount::default(), PerceptionConfig::default());
     let mut frame = RgbImage::new(1, 1);
     let (mut worst, mut seen): (f64, usize) = (0.0, 0);
-    for (k, height) in [1.2, 1.35, 1.5, 1.7, 2.0].into_iter().enumerate() {
-        let attitude = UnitQuaternion::from_euler_angles(0.03, -0.04, 0.2 + 0.1 * k as f64);
-        let position = Vector3::new(0.05, -0.08, -height);
+    let heights = [0.85, 0.95, 1.05, 1.2, 1.35, 1.5, 1.7, 2.0];
+    for (k, height) in heights.into_iter().enumerate() {
+        // Closer in, less yaw and offset, so that the whole square stays in view.
+        let reach = height - 0.85;
+        let attitude =
+            UnitQuaternion::from_euler_angles(0.02, -0.03, 0.02 + 0.25 * reach + 0.03 * k as f64);
+        let position = Vector3::new(0.02 + 0.04 * reach, -0.02 - 0.06 * reach, -height);
         let view = level_view(position, attitude);
         renderer.render_rgb(&[view], k as u64, &mut frame);
         let imu = ImuState {
@@ -457,9 +461,10 @@ fn q_at_close_range_where_the_lens_bows_the_square() {
         worst = worst.max(error);
     }
     eprintln!(
-        "q at 1.2–2 m: worst error {:.3} % of |q|, {seen} of 20 corners",
-        100.0 * worst
+        "q at 0.85–2 m: worst error {:.3} % of |q|, {seen} of {} corners",
+        100.0 * worst,
+        4 * heights.len()
     );
     assert!(worst <= 0.005, "worst q error {worst}");
-    assert!(seen >= 18, "{seen} corners of 20");
+    assert!(seen >= 4 * heights.len() - 2, "{seen} corners of {}", 4 * heights.len());
 }

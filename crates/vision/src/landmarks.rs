@@ -310,15 +310,21 @@ pub fn detect_red_square_through(
         return Ok(Some(square));
     };
     flag_red_beyond_sides(&mut sides, edges, &comp);
-    square.corners_px = corners_from_sides(&sides, edges, contour, &img, config.border_margin_px);
     // The lens bows a side by a fraction of a pixel below ~150 px: refit only longer ones.
-    if let Some(lens) = lens
-        && edges
+    let lens = lens.filter(|_| {
+        edges
             .iter()
             .any(|e| e.class.is_some() && e.len > LENS_REFIT_MIN_SIDE_PX)
-    {
-        refit_through_lens(&mut square.corners_px, &sides, edges, edge_pts, lens);
-    }
+    });
+    square.corners_px = corners_from_sides(
+        &sides,
+        edges,
+        edge_pts,
+        contour,
+        &img,
+        config.border_margin_px,
+        lens,
+    );
     Ok(Some(square))
 }
 
@@ -737,6 +743,9 @@ struct Edge {
     /// Distance between `start` and `end`, pixels.
     len: f64,
     line: Line,
+    /// The line fitted in ideal pixels, with a lens: pieces of one side the lens bows are
+    /// collinear there, not in the image.
+    ideal_line: Option<Line>,
     /// Inlier edge points in `edge_pts[pts_lo..pts_hi]`.
     pts_lo: usize,
     pts_hi: usize,
@@ -1036,6 +1045,7 @@ fn measure_sides(
         if sticks_out {
             continue;
         }
+        let ideal_line = lens.and_then(|lens| fit_line(&to_ideal(bufs.pts, lens), fit.line.n));
         let pts_lo = edge_pts.len();
         edge_pts.extend_from_slice(bufs.pts);
         edges.push(Edge {
@@ -1045,6 +1055,7 @@ fn measure_sides(
             end,
             len,
             line: fit.line,
+            ideal_line,
             pts_lo,
             pts_hi: edge_pts.len(),
             class: None,
@@ -1071,16 +1082,17 @@ fn ideal_rms(pts: &[V2], lens: &dyn LensMap, n_ref: V2) -> f64 {
     })
 }
 
-/// Moves each reported corner to the intersection of its two sides fitted in ideal pixels,
-/// mapped back to the image (the corners found with straight lines in the image are off by a
-/// fraction of the sides' bow).
-fn refit_through_lens(
-    corners: &mut [Option<Point2<f64>>; 4],
+/// The intersection of the sides of classes `ka` and `ka + 1`, both fitted in ideal pixels and
+/// mapped back to the image. Straight lines fitted to sides the lens bows meet off the corner by
+/// a fraction of the bow (a few pixels for sides several hundred pixels long), enough to fail
+/// the corner's tests.
+fn corner_through_lens(
+    ka: usize,
     sides: &Sides,
     edges: &[Edge],
     edge_pts: &[V2],
     lens: &dyn LensMap,
-) {
+) -> Option<V2> {
     let side_line = |k: usize| -> Option<Line> {
         let pts: Vec<V2> = edges
             .iter()
@@ -1089,22 +1101,9 @@ fn refit_through_lens(
             .collect();
         fit_line(&to_ideal(&pts, lens), sides.lines[k]?.n)
     };
-    for (j, corner) in corners.iter_mut().enumerate() {
-        if corner.is_none() {
-            continue;
-        }
-        let ka = (sides.top_class + j) % 4;
-        let refined = side_line(ka)
-            .zip(side_line((ka + 1) % 4))
-            .and_then(|(a, b)| intersect(&a, &b))
-            .and_then(|x| lens.image_from_ideal(Point2::new(x.x, x.y)));
-        // A refit that lands far from the image-space corner is not trusted.
-        if let (Some(r), Some(c)) = (refined, *corner)
-            && (r - c).norm() < 3.0
-        {
-            *corner = Some(r);
-        }
-    }
+    let x = intersect(&side_line(ka)?, &side_line((ka + 1) % 4)?)?;
+    let image = lens.image_from_ideal(Point2::new(x.x, x.y))?;
+    Some(V2::new(image.x, image.y))
 }
 
 fn normal_angle_deg(n: V2) -> f64 {
@@ -1341,11 +1340,15 @@ fn longest_of_class(edges: &[Edge], k: usize) -> Option<Edge> {
     longest
 }
 
-/// Two measured edges lie on one line (within 2° and 1 px).
+/// Two measured edges lie on one line (within 2° and 1 px), in ideal pixels when there is a lens.
 fn collinear(a: &Edge, b: &Edge) -> bool {
-    a.line.n.dot(&b.line.n) >= 2f64.to_radians().cos()
-        && a.line.dist(b.line.p).abs() <= 1.0
-        && b.line.dist(a.line.p).abs() <= 1.0
+    let (la, lb) = match (a.ideal_line, b.ideal_line) {
+        (Some(la), Some(lb)) => (la, lb),
+        _ => (a.line, b.line),
+    };
+    la.n.dot(&lb.n) >= 2f64.to_radians().cos()
+        && la.dist(lb.p).abs() <= 1.0
+        && lb.dist(la.p).abs() <= 1.0
 }
 
 /// One line through the edge points of every piece of class `k`.
@@ -1377,9 +1380,11 @@ fn intersect(a: &Line, b: &Line) -> Option<V2> {
 fn corners_from_sides(
     sides: &Sides,
     edges: &[Edge],
+    edge_pts: &[V2],
     contour: &[(isize, isize)],
     img: &Img,
     margin: f64,
+    lens: Option<&dyn LensMap>,
 ) -> [Option<Point2<f64>>; 4] {
     let mut out = [None; 4];
     // Intersections of consecutive sides, observed or not.
@@ -1391,6 +1396,13 @@ fn corners_from_sides(
             if lb.n.dot(&V2::new(la.n.y, -la.n.x)) >= CORNER_ANGLE_TOL_DEG.to_radians().cos() {
                 *x = intersect(&la, &lb);
             }
+        }
+        // A refit that lands far from the image-space intersection is not trusted.
+        if let (Some(lens), Some(straight)) = (lens, *x)
+            && let Some(refined) = corner_through_lens(ka, sides, edges, edge_pts, lens)
+            && (refined - straight).norm() < 6.0
+        {
+            *x = Some(refined);
         }
     }
     // A square under mild perspective has sides of similar length; otherwise some "side" is
