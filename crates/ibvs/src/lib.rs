@@ -12,6 +12,9 @@
 //! autopilot should produce. Nothing here knows the height `d` or the velocity `V`; that is the
 //! point of the method.
 //!
+//! [`FeatureTracker`] carries camera features between frames and forward over the processing
+//! latency with the IMU (strapdown kinematics of `q`, `W` and `d`).
+//!
 //! Pure: no I/O, no clock. The law runs unchanged on ideal measurements and on features measured
 //! from camera frames.
 
@@ -20,9 +23,13 @@ mod error;
 mod law;
 mod measurement;
 mod touchdown;
+mod tracker;
 
 pub use condition::{ConvergenceCheck, DisturbanceBound, convergence_condition};
 pub use error::IbvsError;
 pub use law::{LandingController, LandingGains};
 pub use measurement::VisualMeasurement;
 pub use touchdown::TouchdownCut;
+pub use tracker::{
+    FeatureTracker, FrameFeatures, GRAVITY_MPS2, InertialSample, TrackedFeatures,
+};

@@ -423,6 +423,7 @@ fn q_at_close_range_where_the_lens_bows_the_square() {
         Perception::new(model, CameraMount::default(), PerceptionConfig::default());
     let mut frame = RgbImage::new(1, 1);
     let (mut worst, mut seen): (f64, usize) = (0.0, 0);
+    let mut worst_height: f64 = 0.0;
     let heights = [0.85, 0.95, 1.05, 1.2, 1.35, 1.5, 1.7, 2.0];
     for (k, height) in heights.into_iter().enumerate() {
         // Closer in, less yaw and offset, so that the whole square stays in view.
@@ -459,12 +460,20 @@ fn q_at_close_range_where_the_lens_bows_the_square() {
         let q_true = attitude.inverse_transform_vector(&-position) / height;
         let error = (m.q_in_body.unwrap() - q_true).norm() / q_true.norm();
         worst = worst.max(error);
+        // The deck is level and the square's corners are at the target's centre height.
+        let height_error = (m.height_m.unwrap() - height).abs() / height;
+        worst_height = worst_height.max(height_error);
     }
     eprintln!(
         "q at 0.85–2 m: worst error {:.3} % of |q|, {seen} of {} corners",
         100.0 * worst,
         4 * heights.len()
     );
+    eprintln!(
+        "height from the square's size at 0.85–2 m: worst error {:.3} %",
+        100.0 * worst_height
+    );
     assert!(worst <= 0.005, "worst q error {worst}");
+    assert!(worst_height <= 0.005, "worst height error {worst_height}");
     assert!(seen >= 4 * heights.len() - 2, "{seen} corners of {}", 4 * heights.len());
 }

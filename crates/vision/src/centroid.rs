@@ -6,6 +6,9 @@
 //! `s_i = p_i / (ηᵀ p_i)` lie on a plane parallel to the deck, where the square stays a square:
 //! with one corner missing it is completed as `s_k = s_{k−1} + s_{k+1} − s_{k+2}` (corner slots
 //! go round the square in order).
+//!
+//! The same points give the height: two corners a side `s` apart on the deck are `s/d` apart on
+//! that plane (`s√2/d` across a diagonal), so `d` follows from the square's known size.
 
 use nalgebra::{Point2, Vector3};
 
@@ -19,17 +22,7 @@ pub fn centroid_feature(
     corners_px: &[Option<Point2<f64>>; 4],
     eta_in_body: &Vector3<f64>,
 ) -> Option<Vector3<f64>> {
-    let mut scaled: [Option<Vector3<f64>>; 4] = [None; 4];
-    for (slot, corner) in scaled.iter_mut().zip(corners_px) {
-        let Some(pixel) = corner else { continue };
-        let ray = camera.pixel_to_ray(pixel)?;
-        let bearing = mount.direction_in_body(&ray);
-        let height = eta_in_body.dot(&bearing);
-        if height <= 1e-9 {
-            return None;
-        }
-        *slot = Some(bearing / height);
-    }
+    let mut scaled = scaled_corners(camera, mount, corners_px, eta_in_body)?;
     let seen = scaled.iter().filter(|s| s.is_some()).count();
     match seen {
         4 => {}
@@ -42,6 +35,59 @@ pub fn centroid_feature(
     }
     let sum = scaled.iter().flatten().fold(Vector3::zeros(), |a, s| a + s);
     Some(sum / 4.0)
+}
+
+/// Height above the deck (m) from the seen corners of a square of side `side_m`: the mean of
+/// `s/|s_i − s_j|` over seen sides and `s√2/|s_i − s_j|` over seen diagonals. `None` with fewer
+/// than two corners, or when a corner's ray does not meet the deck.
+pub fn height_from_square(
+    camera: &CameraModel,
+    mount: &CameraMount,
+    corners_px: &[Option<Point2<f64>>; 4],
+    eta_in_body: &Vector3<f64>,
+    side_m: f64,
+) -> Option<f64> {
+    let scaled = scaled_corners(camera, mount, corners_px, eta_in_body)?;
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in 0..4 {
+        for j in i + 1..4 {
+            let (Some(a), Some(b)) = (scaled[i], scaled[j]) else {
+                continue;
+            };
+            let apart_m = if j - i == 2 {
+                side_m * std::f64::consts::SQRT_2
+            } else {
+                side_m
+            };
+            let separation = (a - b).norm();
+            if separation > 0.0 {
+                sum += apart_m / separation;
+                count += 1;
+            }
+        }
+    }
+    (count > 0).then(|| sum / count as f64)
+}
+
+/// `s_i = p_i / (ηᵀ p_i)` for each seen corner; `None` if a seen corner's ray misses the deck.
+fn scaled_corners(
+    camera: &CameraModel,
+    mount: &CameraMount,
+    corners_px: &[Option<Point2<f64>>; 4],
+    eta_in_body: &Vector3<f64>,
+) -> Option<[Option<Vector3<f64>>; 4]> {
+    let mut scaled: [Option<Vector3<f64>>; 4] = [None; 4];
+    for (slot, corner) in scaled.iter_mut().zip(corners_px) {
+        let Some(pixel) = corner else { continue };
+        let ray = camera.pixel_to_ray(pixel)?;
+        let bearing = mount.direction_in_body(&ray);
+        let height = eta_in_body.dot(&bearing);
+        if height <= 1e-9 {
+            return None;
+        }
+        *slot = Some(bearing / height);
+    }
+    Some(scaled)
 }
 
 #[cfg(test)]
@@ -89,5 +135,19 @@ mod tests {
         two[0] = None;
         two[2] = None;
         assert!(centroid_feature(&camera, &mount, &two, &eta).is_none());
+
+        // The height from the square's size: with all corners, a side pair or a diagonal pair.
+        let d = (centre - body).z;
+        let from_all = height_from_square(&camera, &mount, &pixels, &eta, 0.8).unwrap();
+        assert!((from_all - d).abs() < 1e-9, "{from_all} vs {d}");
+        let from_diagonal = height_from_square(&camera, &mount, &two, &eta, 0.8).unwrap();
+        assert!((from_diagonal - d).abs() < 1e-9, "{from_diagonal} vs {d}");
+        let mut side = [None; 4];
+        side[1] = pixels[1];
+        side[2] = pixels[2];
+        let from_side = height_from_square(&camera, &mount, &side, &eta, 0.8).unwrap();
+        assert!((from_side - d).abs() < 1e-9, "{from_side} vs {d}");
+        side[1] = None;
+        assert!(height_from_square(&camera, &mount, &side, &eta, 0.8).is_none());
     }
 }

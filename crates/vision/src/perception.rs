@@ -8,7 +8,7 @@
 use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
-use crate::centroid::centroid_feature;
+use crate::centroid::{centroid_feature, height_from_square};
 use crate::error::VisionError;
 use crate::features::{AnnulusGrid, SelectionParams, SelectionScratch, select_points};
 use crate::flow::{BearingPair, FlowContext, FlowEstimator, FlowScratch, estimate_w};
@@ -32,6 +32,8 @@ pub struct PerceptionConfig {
     pub derotate: bool,
     /// Fewest tracked points for a `W`.
     pub min_tracked_points: usize,
+    /// Side of the red square (m), for the height from its apparent size.
+    pub square_side_m: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -43,6 +45,8 @@ impl Default for PerceptionConfig {
             estimator: FlowEstimator::WeightedLeastSquares,
             derotate: true,
             min_tracked_points: 12,
+            // The paper's target.
+            square_side_m: 1.0,
         }
     }
 }
@@ -93,6 +97,9 @@ pub struct FrameMeasurement {
     pub q_in_body: Result<Vector3<f64>, Missing>,
     /// Translational optical flow `W` (body frame, 1/s), or why not.
     pub w_in_body_per_s: Result<Vector3<f64>, Missing>,
+    /// Height above the deck from the square's apparent size (m), or why not (two corners
+    /// suffice).
+    pub height_m: Result<f64, Missing>,
     /// Deck normal in the body frame, from the IMU.
     pub eta_in_body: Vector3<f64>,
     /// Points tracked from the previous frame.
@@ -220,6 +227,18 @@ impl Perception {
                 .ok_or(Missing::TooFewCorners),
         };
 
+        let height_m = match square {
+            None => Err(Missing::NoTarget),
+            Some(_) => height_from_square(
+                &self.camera,
+                &self.mount,
+                &corners_px,
+                &eta,
+                self.config.square_side_m,
+            )
+            .ok_or(Missing::TooFewCorners),
+        };
+
         // W from the flow between the previous frame and this one.
         rgb_to_gray(frame, &mut self.gray);
         let next = 1 - self.current;
@@ -305,6 +324,7 @@ impl Perception {
             t_s,
             q_in_body: q,
             w_in_body_per_s: w,
+            height_m,
             eta_in_body: eta,
             points_tracked,
             landmarks_seen,
