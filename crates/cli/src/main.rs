@@ -9,6 +9,7 @@ mod land;
 mod perceive;
 mod plots;
 mod render;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -45,6 +46,9 @@ enum Command {
     /// Measure q and W from a recording: frames (PNG/JPEG + frames.csv), IMU.csv and a
     /// calibration, one CSV row per frame.
     Perceive(perceive::PerceiveArgs),
+    /// Run a scenario over a grid of --set values (`--set seed=1,2,3`) in parallel, one CSV
+    /// row per run.
+    Sweep(sweep::SweepArgs),
     /// List the built-in scenarios, or print one as TOML to start your own from.
     Scenarios {
         /// Print this built-in scenario's TOML instead of the list.
@@ -75,6 +79,7 @@ fn main() -> ExitCode {
         Command::Land(args) => land::run_land(&args),
         Command::Render(args) => render::run_render(&args),
         Command::Perceive(args) => perceive::run_perceive(&args),
+        Command::Sweep(args) => sweep::run_sweep(&args),
         Command::Scenarios { name } => list_scenarios(name.as_deref()).map(|()| true),
     };
     match result {

@@ -15,6 +15,7 @@
 
 pub mod camera;
 mod camera_config;
+mod imu;
 mod measurement;
 mod overrides;
 mod rng;
@@ -25,6 +26,7 @@ mod summary;
 mod telemetry;
 
 pub use camera_config::{CameraSpec, RenderSpec};
+pub use imu::{Imu, ImuSpec, Vibration};
 pub use measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
 pub use overrides::apply_override;
 pub use rng::{RngStream, stream_rng};

@@ -11,6 +11,12 @@ pub enum RngStream {
     Sea = 1,
     /// Bounded noise on ideal measurements.
     MeasurementNoise = 2,
+    /// The IMU's noise and bias walk.
+    Imu = 3,
+    /// The camera pipeline's random processing latency.
+    CameraLatency = 4,
+    /// GPS-like position and velocity noise.
+    Gps = 5,
 }
 
 /// The generator for `stream` under `seed`: the ChaCha key is the seed and the stream id.

@@ -1,0 +1,643 @@
+//! `deckland sweep`: run one scenario over a grid of `--set` values, in parallel, into one CSV
+//! table with a row per run.
+//!
+//! Every scenario of the grid is built (and so validated) before the first run starts; the table
+//! is written to a temporary file next to the destination and renamed into place only once every
+//! run has finished, so a failed sweep leaves nothing behind.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::fs;
+use std::io::Write as _;
+use std::num::NonZeroUsize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, anyhow};
+use clap::Args;
+use rayon::prelude::*;
+
+use deckland_sim::{RunSummary, Scenario};
+
+use crate::input_error;
+use crate::land::load_scenario;
+
+#[derive(Debug, Args)]
+#[command(after_help = "\
+Each --set whose value is a comma-separated list is a swept axis; several axes give every \
+combination, in the order given, the last axis changing fastest. A --set without a comma is \
+applied to every run. Commas inside [...], {...} or quotes do not split, so \
+`--set initial.velocity_mps=[1,0,0]` is a fixed array and `--set initial.velocity_mps=[1,0,0],[2,0,0]` \
+sweeps two.
+
+Every combination is validated before the first run starts: an invalid value stops the sweep \
+with an error naming the key and the value, and nothing is written.
+
+The table has one row per run in sweep order: one column per swept key (the value as given), \
+then every field of summary.json (nested ones as `limits.max_vertical_speed_mps`; empty where \
+the summary has null).
+
+Examples:
+  deckland sweep default --set seed=1,2,3,4
+  deckland sweep paper-oscillating --set controller.k3_mps=3,4,6 --set seed=1,2 --out k3.csv
+  deckland sweep my-deck.toml --set controller.w_d_per_s=0.05,0.1,0.2 --set vehicle.actuators=ideal
+
+Exit codes: 0 the sweep ran (even if some runs did not land); 2 bad input (nothing written); \
+1 other errors.")]
+pub struct SweepArgs {
+    /// Scenario: a TOML file, or the name of a built-in scenario (`deckland scenarios` lists
+    /// them). Without it, the built-in `default` scenario is swept.
+    scenario: Option<String>,
+
+    /// A swept axis `KEY=V1,V2,...` or a fixed override `KEY=VALUE` (dotted key and TOML
+    /// values, as in `deckland land --set`). Repeatable.
+    #[arg(long = "set", value_name = "KEY=V1,V2,...")]
+    sets: Vec<String>,
+
+    /// Output CSV file; its directory must exist. An existing file is replaced.
+    #[arg(long, short, value_name = "FILE.csv", default_value = "sweep.csv")]
+    out: PathBuf,
+
+    /// Number of runs in parallel [default: one per core].
+    #[arg(long, short, value_name = "N")]
+    jobs: Option<NonZeroUsize>,
+}
+
+/// One `--set` argument: a fixed override or a swept axis.
+#[derive(Debug)]
+enum Assignment {
+    /// Applied to every run as given.
+    Fixed(String),
+    /// `key` takes each of `values` in turn.
+    Swept { key: String, values: Vec<String> },
+}
+
+/// One run of the sweep: its swept values (in axis order) and its scenario.
+struct Point {
+    values: Vec<String>,
+    scenario: Scenario,
+}
+
+/// Runs the command; `Ok(true)` whenever the sweep ran, whatever the landings did.
+pub fn run_sweep(args: &SweepArgs) -> anyhow::Result<bool> {
+    let assignments = args
+        .sets
+        .iter()
+        .map(|set| parse_assignment(set))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    check_keys_unique(&assignments)?;
+    check_output_path(&args.out)?;
+
+    let keys: Vec<&str> = assignments
+        .iter()
+        .filter_map(|a| match a {
+            Assignment::Swept { key, .. } => Some(key.as_str()),
+            Assignment::Fixed(_) => None,
+        })
+        .collect();
+    let points = build_points(args.scenario.as_deref(), &assignments)?;
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.jobs.map_or(0, NonZeroUsize::get))
+        .build()
+        .context("starting the worker threads")?;
+    let threads = pool.current_num_threads();
+    let started = Instant::now();
+    let progress = indicatif::ProgressBar::new(points.len() as u64);
+    progress.set_style(
+        indicatif::ProgressStyle::with_template("sweep {bar:40} {pos}/{len} runs, {eta} left")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let outcomes: Vec<anyhow::Result<RunSummary>> = pool.install(|| {
+        points
+            .par_iter()
+            .map(|point| {
+                let run_started = Instant::now();
+                let result = deckland_sim::run(&point.scenario);
+                let wall_time_s = run_started.elapsed().as_secs_f64();
+                progress.inc(1);
+                let result = result.with_context(|| {
+                    format!(
+                        "setting up the simulation for {}",
+                        describe(&keys, &point.values)
+                    )
+                })?;
+                Ok(RunSummary::new(&point.scenario, &result, wall_time_s))
+            })
+            .collect()
+    });
+    progress.finish_and_clear();
+    // The first failure in sweep order, whichever thread hit it first.
+    let summaries = outcomes.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
+    let elapsed_s = started.elapsed().as_secs_f64();
+
+    let table = summary_table(&keys, &points, &summaries)?;
+    write_atomically(&args.out, &table)?;
+    print_report(
+        args.scenario.as_deref().unwrap_or("default"),
+        &keys,
+        &points,
+        &summaries,
+        threads,
+        elapsed_s,
+        &args.out,
+    );
+    Ok(true)
+}
+
+/// Splits `KEY=V1,V2,...` into a fixed override or a swept axis.
+fn parse_assignment(set: &str) -> anyhow::Result<Assignment> {
+    let (key, value) = set.split_once('=').ok_or_else(|| {
+        input_error(anyhow!(
+            "--set {set}: expected KEY=VALUE or KEY=V1,V2,..., e.g. seed=1,2,3"
+        ))
+    })?;
+    let key = key.trim();
+    let values = split_top_level(value);
+    if values.len() == 1 {
+        return Ok(Assignment::Fixed(set.to_string()));
+    }
+    if let Some(position) = values.iter().position(|v| v.is_empty()) {
+        return Err(input_error(anyhow!(
+            "--set {set}: value {} of {} in the list for `{key}` is empty",
+            position + 1,
+            values.len()
+        )));
+    }
+    Ok(Assignment::Swept {
+        key: key.to_string(),
+        values,
+    })
+}
+
+/// Splits `text` at the commas outside brackets, braces and quotes, trimming each part.
+fn split_top_level(text: &str) -> Vec<String> {
+    let mut parts = Vec::new();
+    let mut current = String::new();
+    let mut depth = 0usize;
+    let mut quote: Option<char> = None;
+    let mut escaped = false;
+    for c in text.chars() {
+        match quote {
+            Some(q) => {
+                if escaped {
+                    escaped = false;
+                } else if c == '\\' && q == '"' {
+                    escaped = true;
+                } else if c == q {
+                    quote = None;
+                }
+            }
+            None => match c {
+                '"' | '\'' => quote = Some(c),
+                '[' | '{' => depth += 1,
+                ']' | '}' => depth = depth.saturating_sub(1),
+                ',' if depth == 0 => {
+                    parts.push(current.trim().to_string());
+                    current.clear();
+                    continue;
+                }
+                _ => {}
+            },
+        }
+        current.push(c);
+    }
+    parts.push(current.trim().to_string());
+    parts
+}
+
+/// A swept key may appear in one `--set` only: otherwise its column and its runs disagree.
+fn check_keys_unique(assignments: &[Assignment]) -> anyhow::Result<()> {
+    let key_of = |a: &Assignment| match a {
+        Assignment::Fixed(set) => set
+            .split_once('=')
+            .map_or("", |(k, _)| k.trim())
+            .to_string(),
+        Assignment::Swept { key, .. } => key.clone(),
+    };
+    for (i, a) in assignments.iter().enumerate() {
+        if let Assignment::Swept { key, .. } = a
+            && assignments
+                .iter()
+                .enumerate()
+                .any(|(j, b)| j != i && key_of(b) == *key)
+        {
+            return Err(input_error(anyhow!(
+                "--set {key}: a swept key can be given only once"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The output file's directory must exist, and the file must not be a directory.
+fn check_output_path(out: &Path) -> anyhow::Result<()> {
+    if out.is_dir() {
+        return Err(input_error(anyhow!(
+            "output path {} is a directory; give a file name, e.g. {}",
+            out.display(),
+            out.join("sweep.csv").display()
+        )));
+    }
+    if out.file_name().is_none() {
+        return Err(input_error(anyhow!(
+            "output path {} has no file name",
+            out.display()
+        )));
+    }
+    let dir = parent_dir(out);
+    if !dir.is_dir() {
+        return Err(input_error(anyhow!(
+            "the directory {} of the output file {} does not exist",
+            dir.display(),
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
+/// The directory holding `path` (`.` for a bare file name).
+fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    }
+}
+
+/// Every combination of the swept values (last axis fastest), each built into its scenario.
+fn build_points(scenario: Option<&str>, assignments: &[Assignment]) -> anyhow::Result<Vec<Point>> {
+    let lengths: Vec<usize> = assignments
+        .iter()
+        .filter_map(|a| match a {
+            Assignment::Swept { values, .. } => Some(values.len()),
+            Assignment::Fixed(_) => None,
+        })
+        .collect();
+    let count: usize = lengths.iter().product();
+    let mut points = Vec::with_capacity(count);
+    let mut index = vec![0usize; lengths.len()];
+    for _ in 0..count {
+        let mut values = Vec::with_capacity(index.len());
+        let mut overrides = Vec::with_capacity(assignments.len());
+        let mut axis = 0;
+        for assignment in assignments {
+            match assignment {
+                Assignment::Fixed(set) => overrides.push(set.clone()),
+                Assignment::Swept { key, values: list } => {
+                    let value = &list[index[axis]];
+                    overrides.push(format!("{key}={value}"));
+                    values.push(value.clone());
+                    axis += 1;
+                }
+            }
+        }
+        let scenario = load_scenario(scenario, &overrides).map_err(|error| {
+            let swept: Vec<String> = overrides
+                .iter()
+                .zip(assignments)
+                .filter(|(_, a)| matches!(a, Assignment::Swept { .. }))
+                .map(|(o, _)| o.clone())
+                .collect();
+            if swept.is_empty() {
+                error
+            } else {
+                input_error(error.context(format!("sweep with {}", swept.join(", "))))
+            }
+        })?;
+        points.push(Point { values, scenario });
+        // Advance the odometer: the last axis turns fastest.
+        for axis in (0..index.len()).rev() {
+            index[axis] += 1;
+            if index[axis] < lengths[axis] {
+                break;
+            }
+            index[axis] = 0;
+        }
+    }
+    Ok(points)
+}
+
+/// `key=value, key=value` for messages.
+fn describe(keys: &[&str], values: &[String]) -> String {
+    if keys.is_empty() {
+        return "the run".to_string();
+    }
+    keys.iter()
+        .zip(values)
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The CSV text: swept columns, then the summaries' flattened fields in their serialised order.
+fn summary_table(
+    keys: &[&str],
+    points: &[Point],
+    summaries: &[RunSummary],
+) -> anyhow::Result<Vec<u8>> {
+    let flat_rows = summaries
+        .iter()
+        .map(flatten_summary)
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    // Columns in first-seen order over every row, in case some summary leaves a field out.
+    let mut columns: Vec<String> = Vec::new();
+    for cells in &flat_rows {
+        for (name, _) in cells {
+            if !columns.contains(name) {
+                columns.push(name.clone());
+            }
+        }
+    }
+
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    writer
+        .write_record(
+            keys.iter()
+                .copied()
+                .chain(columns.iter().map(String::as_str)),
+        )
+        .context("writing the CSV header")?;
+    for (point, cells) in points.iter().zip(&flat_rows) {
+        let summary_cells = columns.iter().map(|column| {
+            cells
+                .iter()
+                .find(|(name, _)| name == column)
+                .map_or("", |(_, cell)| cell.as_str())
+        });
+        writer
+            .write_record(point.values.iter().map(String::as_str).chain(summary_cells))
+            .context("writing a CSV row")?;
+    }
+    writer
+        .into_inner()
+        .map_err(|error| anyhow!("writing the CSV table: {error}"))
+}
+
+/// Writes `bytes` to a temporary file next to `path`, then renames it into place.
+fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let temp = parent_dir(path).join(format!(".{name}.{}.tmp", std::process::id()));
+    let written = (|| -> std::io::Result<()> {
+        let mut file = fs::File::create(&temp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        fs::rename(&temp, path)
+    })();
+    if let Err(error) = written {
+        // Best effort: the temporary file may not even exist.
+        let _ = fs::remove_file(&temp);
+        return Err(anyhow::Error::new(error).context(format!("cannot write {}", path.display())));
+    }
+    Ok(())
+}
+
+#[allow(
+    clippy::print_stderr,
+    reason = "the sweep's human summary goes to stderr; the CSV is the output"
+)]
+fn print_report(
+    scenario: &str,
+    keys: &[&str],
+    points: &[Point],
+    summaries: &[RunSummary],
+    threads: usize,
+    elapsed_s: f64,
+    out: &Path,
+) {
+    let number = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
+    let mut header: Vec<String> = keys.iter().map(|k| k.to_string()).collect();
+    header.extend(["landed", "vertical m/s", "lateral m"].map(String::from));
+    let rows: Vec<Vec<String>> = points
+        .iter()
+        .zip(summaries)
+        .map(|(point, s)| {
+            let mut row = point.values.clone();
+            row.push(if s.landed {
+                "yes".to_string()
+            } else {
+                format!("no ({})", s.outcome.as_str())
+            });
+            row.push(number(s.touchdown_vertical_speed_mps));
+            row.push(number(s.touchdown_lateral_error_m));
+            row
+        })
+        .collect();
+    let widths: Vec<usize> = (0..header.len())
+        .map(|c| {
+            rows.iter()
+                .map(|r| r[c].chars().count())
+                .chain([header[c].chars().count()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let line = |cells: &[String]| {
+        let mut text = String::from(" ");
+        for (cell, width) in cells.iter().zip(&widths) {
+            let _ = write!(text, " {cell:<width$} ");
+        }
+        text.trim_end().to_string()
+    };
+
+    let landed = summaries.iter().filter(|s| s.landed).count();
+    let within = summaries
+        .iter()
+        .filter(|s| s.landed && s.within_limits)
+        .count();
+    let violated = summaries
+        .iter()
+        .filter(|s| !s.theorem_condition_holds)
+        .count();
+    let plural = |n: usize, word: &str| format!("{n} {word}{}", if n == 1 { "" } else { "s" });
+    eprintln!(
+        "deckland sweep: {scenario}, {} on {} in {elapsed_s:.2} s",
+        plural(summaries.len(), "run"),
+        plural(threads, "thread")
+    );
+    eprintln!("{}", line(&header));
+    for row in &rows {
+        eprintln!("{}", line(row));
+    }
+    eprintln!(
+        "  landed {landed} of {} ({within} within limits)",
+        summaries.len()
+    );
+    if violated > 0 {
+        eprintln!(
+            "  warning: the convergence condition k3·w_d > max|ηᵀμ| does not hold in {}",
+            plural(violated, "run")
+        );
+    }
+    eprintln!("  wrote {}", out.display());
+}
+
+/// A summary's fields as `(dotted name, cell)` in the order they are serialised: the cells come
+/// from its `serde_json::Value` (exact numbers, as in summary.json), the order from reading its
+/// JSON text back (a `Value` object sorts its keys).
+fn flatten_summary(summary: &RunSummary) -> anyhow::Result<Vec<(String, String)>> {
+    let value = serde_json::to_value(summary).context("serialising a run summary")?;
+    let mut cells = BTreeMap::new();
+    flatten_value(&value, "", &mut cells);
+    let text = serde_json::to_string(summary).context("serialising a run summary")?;
+    let shape: Shape = serde_json::from_str(&text).context("reading back a run summary")?;
+    let mut names = Vec::new();
+    shape.names("", &mut names);
+    let mut flat: Vec<(String, String)> = names
+        .into_iter()
+        .filter_map(|name| cells.remove(&name).map(|cell| (name, cell)))
+        .collect();
+    flat.extend(cells);
+    Ok(flat)
+}
+
+/// `prefix.key` (or `key` at the top).
+fn join_name(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() {
+        name.to_string()
+    } else {
+        format!("{prefix}.{name}")
+    }
+}
+
+/// Every scalar under `value` as its CSV cell, keyed by its dotted name (array elements by
+/// index); null is an empty cell.
+fn flatten_value(value: &serde_json::Value, prefix: &str, out: &mut BTreeMap<String, String>) {
+    use serde_json::Value;
+    let cell = match value {
+        Value::Null => String::new(),
+        Value::Bool(b) => b.to_string(),
+        Value::Number(n) => n.to_string(),
+        Value::String(s) => s.clone(),
+        Value::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                flatten_value(item, &join_name(prefix, &i.to_string()), out);
+            }
+            return;
+        }
+        Value::Object(fields) => {
+            for (name, field) in fields {
+                flatten_value(field, &join_name(prefix, name), out);
+            }
+            return;
+        }
+    };
+    out.insert(prefix.to_string(), cell);
+}
+
+/// The key structure of a JSON value, objects' keys in the order they were written.
+enum Shape {
+    /// A scalar or null.
+    Leaf,
+    /// An object's fields, or an array's elements keyed by index.
+    Fields(Vec<(String, Shape)>),
+}
+
+impl Shape {
+    /// Appends the dotted name of every scalar under `self`, in order.
+    fn names(self, prefix: &str, out: &mut Vec<String>) {
+        match self {
+            Shape::Leaf => out.push(prefix.to_string()),
+            Shape::Fields(fields) => {
+                for (name, field) in fields {
+                    field.names(&join_name(prefix, &name), out);
+                }
+            }
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Shape {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_any(ShapeVisitor)
+    }
+}
+
+struct ShapeVisitor;
+
+impl<'de> serde::de::Visitor<'de> for ShapeVisitor {
+    type Value = Shape;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("a JSON value")
+    }
+
+    fn visit_bool<E>(self, _: bool) -> Result<Shape, E> {
+        Ok(Shape::Leaf)
+    }
+
+    fn visit_i64<E>(self, _: i64) -> Result<Shape, E> {
+        Ok(Shape::Leaf)
+    }
+
+    fn visit_u64<E>(self, _: u64) -> Result<Shape, E> {
+        Ok(Shape::Leaf)
+    }
+
+    fn visit_f64<E>(self, _: f64) -> Result<Shape, E> {
+        Ok(Shape::Leaf)
+    }
+
+    fn visit_str<E>(self, _: &str) -> Result<Shape, E> {
+        Ok(Shape::Leaf)
+    }
+
+    fn visit_unit<E>(self) -> Result<Shape, E> {
+        Ok(Shape::Leaf)
+    }
+
+    fn visit_none<E>(self) -> Result<Shape, E> {
+        Ok(Shape::Leaf)
+    }
+
+    fn visit_some<D: serde::Deserializer<'de>>(self, d: D) -> Result<Shape, D::Error> {
+        serde::Deserialize::deserialize(d)
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Shape, A::Error> {
+        let mut fields = Vec::new();
+        while let Some(element) = seq.next_element::<Shape>()? {
+            fields.push((fields.len().to_string(), element));
+        }
+        Ok(Shape::Fields(fields))
+    }
+
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Shape, A::Error> {
+        let mut fields = Vec::new();
+        while let Some((key, field)) = map.next_entry::<String, Shape>()? {
+            fields.push((key, field));
+        }
+        Ok(Shape::Fields(fields))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests fail loudly on purpose")]
+
+    use super::*;
+
+    #[test]
+    fn lists_split_at_top_level_commas_only() {
+        assert_eq!(split_top_level("1,2, 3"), ["1", "2", "3"]);
+        assert_eq!(split_top_level("[1, 0, 0]"), ["[1, 0, 0]"]);
+        assert_eq!(split_top_level("[1,0],[2,0]"), ["[1,0]", "[2,0]"]);
+        assert_eq!(split_top_level("\"a,b\",c"), ["\"a,b\"", "c"]);
+        assert_eq!(split_top_level("1,,2"), ["1", "", "2"]);
+    }
+
+    #[test]
+    fn nested_json_flattens_in_written_order_with_dotted_names() {
+        let text = r#"{"z": 1, "a": {"y": null, "b": [true, 2.5]}, "m": "x"}"#;
+        let shape: Shape = serde_json::from_str(text).unwrap();
+        let mut names = Vec::new();
+        shape.names("", &mut names);
+        assert_eq!(names, ["z", "a.y", "a.b.0", "a.b.1", "m"]);
+        let mut cells = BTreeMap::new();
+        flatten_value(&serde_json::from_str(text).unwrap(), "", &mut cells);
+        let cells: Vec<&str> = names.iter().map(|n| cells[n].as_str()).collect();
+        assert_eq!(cells, ["1", "", "true", "2.5", "x"]);
+    }
+}
