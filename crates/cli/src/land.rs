@@ -119,7 +119,9 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
         crate::render::write_recording(&out_dir, &scenario, &result.records)?;
     }
     print_summary(&scenario, &summary, &out_dir, !args.no_plots, args.frames);
-    Ok(summary.landed && summary.within_limits)
+    // A tracking mission that flew its duration succeeded too.
+    Ok((summary.landed && summary.within_limits)
+        || summary.outcome == deckland_sim::LandingOutcome::Completed)
 }
 
 fn write_outputs(

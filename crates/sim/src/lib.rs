@@ -16,22 +16,29 @@
 pub mod camera;
 mod camera_config;
 mod imu;
+mod loop_config;
 mod measurement;
 mod overrides;
 mod rng;
 mod run;
 mod scenario;
 mod schedule;
+mod sources;
 mod summary;
 mod telemetry;
 
 pub use camera_config::{CameraSpec, RenderSpec};
 pub use imu::{Imu, ImuSpec, Vibration};
+pub use loop_config::{
+    CameraPipelineSpec, Compensation, GpsSpec, MeasurementTiming, MissionMode, MissionSpec,
+    TargetLostPolicy,
+};
 pub use measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
 pub use overrides::apply_override;
 pub use rng::{RngStream, stream_rng};
+pub use sources::{FrameRecord, PipelineTimes};
 pub use run::{
-    LandingOutcome, RunResult, SimError, TouchdownReport, build_deck, run, scenario_convergence,
+    LandingOutcome, MissionEvents, RunResult, SimError, TouchdownReport, build_deck, run, scenario_convergence,
 };
 pub use scenario::{
     BUILT_IN_SCENARIOS, DEFAULT_SCENARIO_TOML, DeckSpec, InitialCondition, MeasurementSpec, Rates,

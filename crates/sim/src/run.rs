@@ -13,8 +13,8 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use deckland_ibvs::{
-    ConvergenceCheck, DisturbanceBound, LandingController, TouchdownCut, VisualMeasurement,
-    convergence_condition,
+    ConvergenceCheck, DisturbanceBound, GRAVITY_MPS2, LandingController, TouchdownCut,
+    VisualMeasurement, convergence_condition,
 };
 use deckland_vehicle::{
     Actuation, AttitudeThrustSetpoint, Autopilot, BodyWrench, Heading, Quadrotor, RigidBodyState,
@@ -22,7 +22,14 @@ use deckland_vehicle::{
 };
 use deckland_vessel::{DeckMotion, IrregularSea, VelocityProfile};
 
+use crate::camera::scenario_renderer;
+use crate::imu::Imu;
+use crate::loop_config::{MissionMode, TargetLostPolicy};
 use crate::measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
+use crate::sources::{
+    CameraSource, DelayedFeatures, FrameRecord, ImuHistory, LoopMeasurement, PipelineTimes,
+    SensorSource,
+};
 use crate::rng::{RngStream, stream_rng};
 use crate::scenario::{DeckSpec, MeasurementSpec, Scenario};
 use crate::schedule::RateSchedule;
@@ -55,6 +62,10 @@ pub enum LandingOutcome {
     Timeout,
     /// The state stopped being finite (a numerical blow-up, e.g. an unstable gain set).
     Diverged,
+    /// A flight without landing (a tracking mission) flew its whole duration.
+    Completed,
+    /// The target was lost and the scenario's policy is to abort.
+    Aborted,
 }
 
 impl LandingOutcome {
@@ -65,6 +76,8 @@ impl LandingOutcome {
             LandingOutcome::Collision => "collision",
             LandingOutcome::Timeout => "timeout",
             LandingOutcome::Diverged => "diverged",
+            LandingOutcome::Completed => "completed",
+            LandingOutcome::Aborted => "aborted",
         }
     }
 }
@@ -101,6 +114,25 @@ pub struct RunResult {
     pub simulated_time_s: f64,
     /// One record per outer-loop tick.
     pub records: Vec<TelemetryRecord>,
+    /// One record per camera frame (camera runs only).
+    pub frames: Vec<FrameRecord>,
+    /// Phase changes and target losses.
+    pub events: MissionEvents,
+    /// Wall time of the camera pipeline (camera runs only).
+    pub pipeline_times: PipelineTimes,
+}
+
+/// What happened in the flight's phases.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct MissionEvents {
+    /// When the landing law took over from the hover (s), in hover-then-land missions.
+    pub landing_started_s: Option<f64>,
+    /// Times the target was lost during the landing.
+    pub target_lost_count: u32,
+    /// Times it was found again and the landing resumed.
+    pub reacquired_count: u32,
+    /// Time spent in the target-lost phase (s).
+    pub target_lost_s: f64,
 }
 
 impl RunResult {
@@ -150,10 +182,14 @@ pub fn build_deck(scenario: &Scenario) -> Result<Box<dyn DeckMotion>, SimError> 
 /// The theorem's condition for `scenario` on `deck`: its deck heave, disturbance force and
 /// measurement-noise bounds against `k3 w_d`.
 pub fn scenario_convergence(scenario: &Scenario, deck: &dyn DeckMotion) -> ConvergenceCheck {
-    let MeasurementSpec::Ideal {
-        flow_noise_bound_per_s,
-        ..
-    } = scenario.measurement;
+    // Only the ideal source has a known bound on its error; the others enter with none.
+    let flow_noise_bound_per_s = match scenario.measurement {
+        MeasurementSpec::Ideal {
+            flow_noise_bound_per_s,
+            ..
+        } => flow_noise_bound_per_s,
+        _ => 0.0,
+    };
     let bound = DisturbanceBound {
         deck_vertical_acceleration_mps2: deck.max_vertical_acceleration_mps2(scenario.duration_s),
         disturbance_vertical_acceleration_mps2: scenario.disturbance_force_in_world_n.z.abs()
@@ -166,23 +202,99 @@ pub fn scenario_convergence(scenario: &Scenario, deck: &dyn DeckMotion) -> Conve
     convergence_condition(&scenario.gains, &bound)
 }
 
-/// Runs a scenario to touchdown, collision or timeout.
+/// The flight's phase at an outer-loop tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Holding the start position until the target is seen.
+    Hover,
+    /// Flying the reference sinusoid.
+    Track,
+    /// The landing law.
+    Land,
+    /// The target was lost: holding `hold_position`, climbing toward `ceiling_down_m` (NED).
+    TargetLost {
+        hold_position_in_world_m: Vector3<f64>,
+        ceiling_down_m: f64,
+    },
+}
+
+impl Phase {
+    fn name(self) -> &'static str {
+        match self {
+            Phase::Hover => "hover",
+            Phase::Track => "track",
+            Phase::Land => "land",
+            Phase::TargetLost { .. } => "target-lost",
+        }
+    }
+}
+
+/// The autopilot's own position loop (its GPS/EKF estimate, taken as the truth here), used to
+/// hover, hold and fly references: a PD with feedforward, ω = 2 rad/s, ζ = 0.8.
+fn position_hold_command(
+    body: &RigidBodyState,
+    position_m: &Vector3<f64>,
+    velocity_mps: &Vector3<f64>,
+    acceleration_mps2: &Vector3<f64>,
+) -> Vector3<f64> {
+    const OMEGA: f64 = 2.0;
+    const ZETA: f64 = 0.8;
+    (position_m - body.position_in_world_m) * (OMEGA * OMEGA)
+        + (velocity_mps - body.velocity_in_world_mps) * (2.0 * ZETA * OMEGA)
+        + acceleration_mps2
+}
+
+/// The measurement pipeline a scenario uses.
+enum Source {
+    Ideal(IdealMeasurement),
+    Sensors(Box<SensorSource>),
+    Camera(Box<CameraSource>),
+}
+
+/// Runs a scenario to touchdown, collision, abort or the end of its duration.
 pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     let deck = build_deck(scenario)?;
     let convergence = scenario_convergence(scenario, deck.as_ref());
     let controller = LandingController::new(scenario.gains)?;
     let autopilot = Autopilot::new(scenario.autopilot, &scenario.vehicle)?;
     let mut cut = TouchdownCut::new(scenario.d_cut_m)?;
-    let MeasurementSpec::Ideal {
-        centroid_noise_bound,
-        flow_noise_bound_per_s,
-    } = scenario.measurement;
-    let mut measurement = IdealMeasurement::new(
-        scenario.target.landmarks_in_deck_m().to_vec(),
-        centroid_noise_bound,
-        flow_noise_bound_per_s,
-        stream_rng(scenario.seed, RngStream::MeasurementNoise),
-    );
+    let landmarks = scenario.target.landmarks_in_deck_m().to_vec();
+    let exact = || {
+        IdealMeasurement::new(
+            landmarks.clone(),
+            0.0,
+            0.0,
+            stream_rng(scenario.seed, RngStream::MeasurementNoise),
+        )
+    };
+    let mut truth_features = exact();
+    let mut source = match scenario.measurement {
+        MeasurementSpec::Ideal {
+            centroid_noise_bound,
+            flow_noise_bound_per_s,
+        } => Source::Ideal(IdealMeasurement::new(
+            landmarks.clone(),
+            centroid_noise_bound,
+            flow_noise_bound_per_s,
+            stream_rng(scenario.seed, RngStream::MeasurementNoise),
+        )),
+        MeasurementSpec::Sensors { gps, timing } => Source::Sensors(Box::new(SensorSource::new(
+            gps,
+            stream_rng(scenario.seed, RngStream::Gps),
+            DelayedFeatures::new(timing, stream_rng(scenario.seed, RngStream::CameraLatency)),
+            exact(),
+        ))),
+        MeasurementSpec::Camera { pipeline, timing } => Source::Camera(Box::new(CameraSource::new(
+            scenario_renderer(scenario),
+            scenario.camera.mount,
+            &pipeline,
+            scenario.target.square_side_m,
+            DelayedFeatures::new(timing, stream_rng(scenario.seed, RngStream::CameraLatency)),
+            exact(),
+        ))),
+    };
+    let mut imu = Imu::new(scenario.imu, stream_rng(scenario.seed, RngStream::Imu));
+    let mut imu_history = ImuHistory::default();
 
     let initial = &scenario.initial;
     let deck_at_start = deck.state_at(0.0);
@@ -194,6 +306,8 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     );
     body.velocity_in_world_mps = initial.velocity_in_world_mps;
     body.world_from_body = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_reference_rad);
+    let start_position = body.position_in_world_m;
+    let start_velocity = body.velocity_in_world_mps;
 
     let step_ns = scenario.rates.physics_step_ns();
     let step_s = step_ns as f64 / 1e9;
@@ -201,6 +315,17 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     let disturbance = scenario.disturbance_force_in_world_n;
     let mut schedule = RateSchedule::new(scenario.rates.control_hz);
     let last_tick = (scenario.duration_s * 1e9 / step_ns as f64).floor() as u64;
+    let mission = scenario.mission;
+    let mut phase = match mission.mode {
+        MissionMode::Land => Phase::Land,
+        MissionMode::HoverThenLand { .. } => Phase::Hover,
+        MissionMode::TrackSinusoid { .. } => Phase::Track,
+    };
+    let frames_to_land = match mission.mode {
+        MissionMode::HoverThenLand { detect_frames } => detect_frames,
+        _ => 1,
+    };
+    let mut events = MissionEvents::default();
 
     let mut setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), &heading);
     let mut ideal_attitude = setpoint.attitude.world_from_body();
@@ -211,9 +336,50 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     let mut outcome = LandingOutcome::Timeout;
     let mut touchdown = None;
     let mut time_ns = 0;
+    let mut previous_state = *quadrotor.state();
 
     for tick in 0..=last_tick {
         time_ns = tick * step_ns;
+        let needs_sensors = !matches!(source, Source::Ideal(_));
+        if needs_sensors {
+            let state = *quadrotor.state();
+            if tick > 0 {
+                // The IMU reports the mean rate and specific force over the step just taken.
+                let rate = 0.5
+                    * (previous_state.angular_velocity_in_body_radps
+                        + state.angular_velocity_in_body_radps);
+                let acceleration =
+                    (state.velocity_in_world_mps - previous_state.velocity_in_world_mps) / step_s;
+                let mid_attitude = previous_state
+                    .world_from_body
+                    .try_slerp(&state.world_from_body, 0.5, 1e-12)
+                    .unwrap_or(state.world_from_body);
+                let specific_force = mid_attitude.inverse_transform_vector(
+                    &(acceleration - GRAVITY_MPS2 * Vector3::z()),
+                );
+                let sample = imu.sample(time_ns, step_s, &rate, &specific_force);
+                imu_history.push(sample, state.world_from_body);
+            }
+            previous_state = state;
+            let due = match &source {
+                Source::Camera(_) | Source::Sensors(_) => true,
+                Source::Ideal(_) => false,
+            };
+            if due {
+                let truth = TruthSnapshot {
+                    time_ns,
+                    body: state,
+                    deck: deck.state_at(time_ns as f64 / 1e9),
+                };
+                if truth.height_m() > 0.0 {
+                    match &mut source {
+                        Source::Camera(camera) => camera.on_physics_tick(&truth, &imu_history),
+                        Source::Sensors(sensors) => sensors.on_physics_tick(&truth, &imu_history),
+                        Source::Ideal(_) => {}
+                    }
+                }
+            }
+        }
         if schedule.poll(time_ns) {
             let truth = TruthSnapshot {
                 time_ns,
@@ -221,56 +387,177 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 deck: deck.state_at(time_ns as f64 / 1e9),
             };
             let height = truth.height_m();
-            min_height = min_height.min(height);
+            if phase == Phase::Land || matches!(phase, Phase::TargetLost { .. }) {
+                min_height = min_height.min(height);
+            }
             // At or below the deck the features (all divided by d) are undefined: record NaN.
             let in_contact = height.is_nan() || height <= 0.0;
-            let measured = if in_contact {
+            let true_features = if in_contact {
                 undefined_measurement(time_ns)
             } else {
-                measurement.measure(&truth)
+                truth_features.measure(&truth)
             };
-            let record =
-                |setpoint: &AttitudeThrustSetpoint, accel: &Vector3<f64>, motors_cut: bool| {
-                    make_record(
-                        &truth,
-                        &measured,
-                        setpoint,
-                        accel,
-                        quadrotor.current_wrench(),
-                        motors_cut,
-                    )
-                };
+            let measured: Option<LoopMeasurement> = if in_contact {
+                None
+            } else {
+                match &mut source {
+                    Source::Ideal(ideal) => Some(LoopMeasurement {
+                        measurement: ideal.measure(&truth),
+                        centroid_measured_ns: time_ns,
+                    }),
+                    Source::Sensors(sensors) => sensors.measure(time_ns, &mut imu_history),
+                    Source::Camera(camera) => camera.measure(time_ns, &mut imu_history),
+                }
+            };
+            let frames_with_target = match &source {
+                Source::Camera(camera) => camera.frames_with_target,
+                _ => u32::from(measured.is_some()) * u32::MAX,
+            };
+            let shown = measured.map_or_else(|| undefined_measurement(time_ns), |m| m.measurement);
+            let record = |setpoint: &AttitudeThrustSetpoint,
+                          accel: &Vector3<f64>,
+                          motors_cut: bool,
+                          phase: Phase| {
+                make_record(
+                    &truth,
+                    &shown,
+                    &true_features,
+                    setpoint,
+                    accel,
+                    quadrotor.current_wrench(),
+                    motors_cut,
+                    phase.name(),
+                )
+            };
             if in_contact {
                 outcome = if height.is_nan() {
                     LandingOutcome::Diverged
                 } else {
                     LandingOutcome::Collision
                 };
-                records.push(record(&setpoint, &accel_setpoint, false));
+                records.push(record(&setpoint, &accel_setpoint, false, phase));
                 break;
             }
-            if cut.update(measured.height_m) {
+
+            // Phase changes.
+            match phase {
+                Phase::Hover if frames_with_target >= frames_to_land => {
+                    phase = Phase::Land;
+                    events.landing_started_s = Some(time_ns as f64 / 1e9);
+                }
+                Phase::Land => {
+                    let lost = measured.is_some_and(|m| {
+                        time_ns.saturating_sub(m.centroid_measured_ns) > mission.target_lost_after_ns
+                            && m.measurement
+                                .height_m
+                                .is_none_or(|d| d > mission.commit_height_m)
+                    });
+                    if lost {
+                        events.target_lost_count += 1;
+                        if mission.target_lost == TargetLostPolicy::Abort {
+                            outcome = LandingOutcome::Aborted;
+                            records.push(record(&setpoint, &accel_setpoint, false, phase));
+                            break;
+                        }
+                        let position = truth.body.position_in_world_m;
+                        phase = Phase::TargetLost {
+                            hold_position_in_world_m: position,
+                            ceiling_down_m: match mission.target_lost {
+                                TargetLostPolicy::Climb => start_position.z.min(position.z),
+                                _ => position.z,
+                            },
+                        };
+                    }
+                }
+                Phase::TargetLost { .. } if frames_with_target >= frames_to_land => {
+                    phase = Phase::Land;
+                    events.reacquired_count += 1;
+                }
+                _ => {}
+            }
+            if matches!(phase, Phase::TargetLost { .. }) {
+                events.target_lost_s += 1.0 / scenario.rates.control_hz as f64;
+            }
+
+            // The touchdown cut, on the measured height.
+            if phase == Phase::Land
+                && let Some(m) = measured
+                && cut.update(m.measurement.height_m)
+            {
                 outcome = LandingOutcome::Touchdown;
                 touchdown = Some(touchdown_report(&truth));
                 let off = AttitudeThrustSetpoint {
                     thrust_n: 0.0,
                     ..setpoint
                 };
-                records.push(record(&off, &accel_setpoint, true));
+                records.push(record(&off, &accel_setpoint, true, phase));
                 break;
             }
-            let command_in_body = controller.acceleration_command_in_body(&measured);
-            accel_setpoint = truth
-                .body
-                .world_from_body
-                .transform_vector(&command_in_body);
+
+            let t_s = time_ns as f64 / 1e9;
+            accel_setpoint = match (phase, measured) {
+                (Phase::Land, Some(m)) => {
+                    let command_in_body = controller.acceleration_command_in_body(&m.measurement);
+                    truth
+                        .body
+                        .world_from_body
+                        .transform_vector(&command_in_body)
+                }
+                // Nothing measured yet: hold the start.
+                (Phase::Land | Phase::Hover, _) => position_hold_command(
+                    &truth.body,
+                    &(start_position + start_velocity * t_s),
+                    &start_velocity,
+                    &Vector3::zeros(),
+                ),
+                (Phase::Track, _) => {
+                    let MissionMode::TrackSinusoid {
+                        amplitude_m,
+                        period_s,
+                    } = mission.mode
+                    else {
+                        unreachable!("the track phase comes only from the track-sinusoid mode")
+                    };
+                    let omega = std::f64::consts::TAU / period_s;
+                    let amplitude = Vector3::new(amplitude_m[0], amplitude_m[1], 0.0);
+                    let (sin, cos) = (omega * t_s).sin_cos();
+                    position_hold_command(
+                        &truth.body,
+                        &(start_position + start_velocity * t_s + amplitude * sin),
+                        &(start_velocity + amplitude * (omega * cos)),
+                        &(-amplitude * (omega * omega * sin)),
+                    )
+                }
+                (
+                    Phase::TargetLost {
+                        hold_position_in_world_m,
+                        ceiling_down_m,
+                    },
+                    _,
+                ) => {
+                    // Climbing (NED: down decreasing) toward the ceiling at the climb rate.
+                    let mut reference = hold_position_in_world_m;
+                    let climbing = truth.body.position_in_world_m.z > ceiling_down_m + 0.05;
+                    let mut velocity = Vector3::zeros();
+                    if climbing {
+                        reference.z = truth.body.position_in_world_m.z - 0.5;
+                        velocity.z = -mission.climb_speed_mps;
+                    } else {
+                        reference.z = ceiling_down_m;
+                    }
+                    position_hold_command(&truth.body, &reference, &velocity, &Vector3::zeros())
+                }
+            };
             setpoint = autopilot.setpoint_from_acceleration(&accel_setpoint, &heading);
             if scenario.actuation == Actuation::IdealForce {
                 ideal_attitude = setpoint.attitude.world_from_body();
             }
-            records.push(record(&setpoint, &accel_setpoint, false));
+            records.push(record(&setpoint, &accel_setpoint, false, phase));
         }
         if tick == last_tick {
+            if matches!(mission.mode, MissionMode::TrackSinusoid { .. }) {
+                outcome = LandingOutcome::Completed;
+            }
             break;
         }
         match scenario.actuation {
@@ -298,6 +585,10 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
             && t.horizontal_speed_mps <= scenario.limits.max_horizontal_speed_mps
             && t.lateral_error_m <= scenario.limits.max_lateral_error_m
     });
+    let (frames, pipeline_times) = match source {
+        Source::Camera(camera) => (camera.frames, camera.times),
+        _ => (Vec::new(), PipelineTimes::default()),
+    };
     Ok(RunResult {
         outcome,
         touchdown,
@@ -306,6 +597,9 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
         convergence,
         simulated_time_s: time_ns as f64 / 1e9,
         records,
+        frames,
+        events,
+        pipeline_times,
     })
 }
 
@@ -331,13 +625,16 @@ fn touchdown_report(truth: &TruthSnapshot) -> TouchdownReport {
     }
 }
 
+#[allow(clippy::too_many_arguments, reason = "one record gathers the whole loop's state")]
 fn make_record(
     truth: &TruthSnapshot,
     measured: &VisualMeasurement,
+    true_features: &VisualMeasurement,
     setpoint: &AttitudeThrustSetpoint,
     accel_setpoint: &Vector3<f64>,
     wrench: BodyWrench,
     motors_cut: bool,
+    phase: &'static str,
 ) -> TelemetryRecord {
     let body = &truth.body;
     let euler = zyx_euler(&body.world_from_body);
@@ -374,6 +671,10 @@ fn make_record(
         q_x: measured.centroid_q.x,
         q_y: measured.centroid_q.y,
         q_z: measured.centroid_q.z,
+        true_q_x: true_features.centroid_q.x,
+        true_q_y: true_features.centroid_q.y,
+        true_q_z: true_features.centroid_q.z,
+        measured_height_m: measured.height_m.unwrap_or(f64::NAN),
         w_x_per_s: measured.flow_w_per_s.x,
         w_y_per_s: measured.flow_w_per_s.y,
         w_z_per_s: measured.flow_w_per_s.z,
@@ -388,5 +689,6 @@ fn make_record(
         pitch_setpoint_rad: setpoint.attitude.angles().pitch_rad,
         thrust_n: wrench.thrust_n,
         motors_cut,
+        phase,
     }
 }

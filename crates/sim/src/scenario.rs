@@ -19,6 +19,12 @@ use deckland_vision::target::TargetLayout;
 use crate::camera_config::{
     CameraSpec, RawCamera, RawRender, RenderSpec, validate_camera, validate_render,
 };
+use crate::imu::ImuSpec;
+pub use crate::loop_config::MeasurementSpec;
+use crate::loop_config::{
+    MissionSpec, RawImu, RawMeasurement, RawMission, validate_imu, validate_measurement,
+    validate_mission,
+};
 use crate::overrides::apply_override;
 
 /// The scenario `deckland land` runs when given none: a landing on a ship under way in a
@@ -38,6 +44,26 @@ pub const BUILT_IN_SCENARIOS: &[(&str, &str)] = &[
     (
         "paper-stochastic",
         include_str!("../../../scenarios/paper-stochastic.toml"),
+    ),
+    (
+        "paper-sensor",
+        include_str!("../../../scenarios/paper-sensor.toml"),
+    ),
+    (
+        "paper-derotation",
+        include_str!("../../../scenarios/paper-derotation.toml"),
+    ),
+    (
+        "paper-centroid",
+        include_str!("../../../scenarios/paper-centroid.toml"),
+    ),
+    (
+        "paper-vision",
+        include_str!("../../../scenarios/paper-vision.toml"),
+    ),
+    (
+        "paper-vision-raised",
+        include_str!("../../../scenarios/paper-vision-raised.toml"),
     ),
 ];
 
@@ -133,6 +159,10 @@ struct RawScenario {
     camera: RawCamera,
     #[serde(default)]
     render: RawRender,
+    #[serde(default)]
+    imu: RawImu,
+    #[serde(default)]
+    mission: RawMission,
 }
 
 fn default_seed() -> u64 {
@@ -280,30 +310,6 @@ impl Default for RawTouchdown {
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
-enum RawMeasurementSource {
-    Ideal,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawMeasurement {
-    source: RawMeasurementSource,
-    centroid_noise_bound: f64,
-    flow_noise_bound_per_s: f64,
-}
-
-impl Default for RawMeasurement {
-    fn default() -> Self {
-        Self {
-            source: RawMeasurementSource::Ideal,
-            centroid_noise_bound: 0.0,
-            flow_noise_bound_per_s: 0.0,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
 enum RawActuators {
     Rotors,
     Ideal,
@@ -436,18 +442,6 @@ pub enum DeckSpec {
     },
 }
 
-/// Which measurement source feeds the law.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum MeasurementSpec {
-    /// Features computed from the true state, with optional bounded noise.
-    Ideal {
-        /// Bound on the norm of the noise added to `q`.
-        centroid_noise_bound: f64,
-        /// Bound on the norm of the noise added to `W` (1/s).
-        flow_noise_bound_per_s: f64,
-    },
-}
-
 /// Bounds a landing must meet to count as soft and centred.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct TouchdownLimits {
@@ -504,6 +498,10 @@ pub struct Scenario {
     pub limits: TouchdownLimits,
     /// Measurement source.
     pub measurement: MeasurementSpec,
+    /// The IMU.
+    pub imu: ImuSpec,
+    /// The flight's phases and target-loss policy.
+    pub mission: MissionSpec,
     /// How commands reach the body.
     pub actuation: Actuation,
     /// Vehicle parameters.
@@ -842,27 +840,9 @@ fn validate(
         )?,
     };
 
-    let m = &raw.measurement;
-    let measurement = match m.source {
-        RawMeasurementSource::Ideal => MeasurementSpec::Ideal {
-            centroid_noise_bound: check(
-                origin,
-                "measurement.centroid_noise_bound",
-                m.centroid_noise_bound,
-                0.0,
-                10.0,
-                "[0, 10]",
-            )?,
-            flow_noise_bound_per_s: check(
-                origin,
-                "measurement.flow_noise_bound_per_s",
-                m.flow_noise_bound_per_s,
-                0.0,
-                10.0,
-                "[0, 10] 1/s",
-            )?,
-        },
-    };
+    let measurement = validate_measurement(&raw.measurement, origin)?;
+    let imu = validate_imu(&raw.imu, origin)?;
+    let mission = validate_mission(&raw.mission, origin)?;
 
     let v = &raw.vehicle;
     let actuation = match v.actuators {
@@ -995,6 +975,8 @@ fn validate(
         d_cut_m,
         limits,
         measurement,
+        imu,
+        mission,
         actuation,
         vehicle,
         autopilot,

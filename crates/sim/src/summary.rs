@@ -2,7 +2,8 @@
 
 use serde::Serialize;
 
-use crate::run::{LandingOutcome, RunResult};
+use crate::run::{LandingOutcome, MissionEvents, RunResult};
+use crate::telemetry::TelemetryRecord;
 use crate::scenario::{Scenario, TouchdownLimits};
 
 /// The fields of `summary.json` (see the README for each one's meaning).
@@ -38,8 +39,14 @@ pub struct RunSummary {
     pub disturbance_bound_mps2: f64,
     /// The limits `within_limits` checks.
     pub limits: TouchdownLimits,
-    /// Measurement source (`ideal`).
+    /// Measurement source (`ideal`, `sensors` or `camera`).
     pub measurement: &'static str,
+    /// Phase changes and target losses.
+    pub mission: MissionEvents,
+    /// Errors of the measured features against the truth (sources other than `ideal`).
+    pub feature_errors: Option<FeatureErrors>,
+    /// Per-frame figures of the vision pipeline (camera runs).
+    pub vision: Option<VisionSummary>,
     /// Actuation (`rotors` or `ideal`).
     pub actuators: &'static str,
     /// Simulated time (s).
@@ -70,7 +77,13 @@ impl RunSummary {
             k3_w_d_mps2: result.convergence.k3_w_d_mps2,
             disturbance_bound_mps2: result.convergence.disturbance_bound_mps2,
             limits: scenario.limits,
-            measurement: "ideal",
+            measurement: scenario.measurement.name(),
+            mission: result.events,
+            feature_errors: match scenario.measurement {
+                crate::MeasurementSpec::Ideal { .. } => None,
+                _ => Some(FeatureErrors::of_records(&result.records)),
+            },
+            vision: (!result.frames.is_empty()).then(|| VisionSummary::of_frames(result)),
             actuators: match scenario.actuation {
                 deckland_vehicle::Actuation::Rotors => "rotors",
                 deckland_vehicle::Actuation::IdealForce => "ideal",
@@ -82,6 +95,142 @@ impl RunSummary {
             } else {
                 f64::INFINITY
             },
+        }
+    }
+}
+
+/// RMS and worst errors of a vector series against its truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ErrorStats {
+    /// Samples compared.
+    pub samples: usize,
+    /// RMS of `|measured − true|`.
+    pub rms: f64,
+    /// Largest `|measured − true|`.
+    pub max: f64,
+    /// RMS of `|measured − true|` over the largest `|true|` (a fraction).
+    pub rms_relative_to_peak: f64,
+}
+
+impl ErrorStats {
+    fn of(pairs: impl Iterator<Item = (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>) -> Option<Self> {
+        let (mut n, mut sum2, mut max, mut peak) = (0usize, 0.0, 0.0f64, 0.0f64);
+        for (measured, truth) in pairs {
+            if !(measured.iter().all(|v| v.is_finite()) && truth.iter().all(|v| v.is_finite())) {
+                continue;
+            }
+            let e = (measured - truth).norm();
+            n += 1;
+            sum2 += e * e;
+            max = max.max(e);
+            peak = peak.max(truth.norm());
+        }
+        (n > 0).then(|| {
+            let rms = (sum2 / n as f64).sqrt();
+            Self {
+                samples: n,
+                rms,
+                max,
+                rms_relative_to_peak: if peak > 0.0 { rms / peak } else { f64::NAN },
+            }
+        })
+    }
+}
+
+/// The features the law received at each outer-loop tick against the truth at that tick: the
+/// measurement error plus what latency left uncompensated.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FeatureErrors {
+    /// `q` (dimensionless).
+    pub centroid_q: Option<ErrorStats>,
+    /// `W` (1/s).
+    pub flow_w_per_s: Option<ErrorStats>,
+}
+
+impl FeatureErrors {
+    fn of_records(records: &[TelemetryRecord]) -> Self {
+        use nalgebra::Vector3;
+        let in_flight = || records.iter().filter(|r| !r.motors_cut);
+        Self {
+            centroid_q: ErrorStats::of(in_flight().map(|r| {
+                (
+                    Vector3::new(r.q_x, r.q_y, r.q_z),
+                    Vector3::new(r.true_q_x, r.true_q_y, r.true_q_z),
+                )
+            })),
+            flow_w_per_s: ErrorStats::of(in_flight().map(|r| {
+                (
+                    Vector3::new(r.w_x_per_s, r.w_y_per_s, r.w_z_per_s),
+                    Vector3::new(r.true_w_x_per_s, r.true_w_y_per_s, r.true_w_z_per_s),
+                )
+            })),
+        }
+    }
+}
+
+/// Each camera frame's measurement against the truth at its exposure.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct VisionSummary {
+    /// Frames taken.
+    pub frames: usize,
+    /// Frames that measured `q`.
+    pub frames_with_q: usize,
+    /// Frames that measured `W`.
+    pub frames_with_w: usize,
+    /// Frames that measured the height.
+    pub frames_with_height: usize,
+    /// `q` per frame.
+    pub centroid_q: Option<ErrorStats>,
+    /// `W` per frame, against the mean true flow over the frame interval (1/s).
+    pub flow_w_per_s: Option<ErrorStats>,
+    /// `W` without derotation, when the scenario asks for the comparison (1/s).
+    pub flow_w_without_derotation_per_s: Option<ErrorStats>,
+    /// Height from the square's size (m), as vectors along z.
+    pub height_m: Option<ErrorStats>,
+    /// Lowest true height at which `q` was measured (m).
+    pub lowest_q_height_m: Option<f64>,
+    /// Wall time rendering (s).
+    pub render_wall_s: f64,
+    /// Wall time in the vision pipeline (s).
+    pub perception_wall_s: f64,
+}
+
+impl VisionSummary {
+    fn of_frames(result: &RunResult) -> Self {
+        use nalgebra::Vector3;
+        let frames = &result.frames;
+        let z = |v: f64| Vector3::new(0.0, 0.0, v);
+        Self {
+            frames: frames.len(),
+            frames_with_q: frames.iter().filter(|f| f.centroid_q.is_some()).count(),
+            frames_with_w: frames.iter().filter(|f| f.flow_w_per_s.is_some()).count(),
+            frames_with_height: frames.iter().filter(|f| f.height_m.is_some()).count(),
+            centroid_q: ErrorStats::of(
+                frames
+                    .iter()
+                    .filter_map(|f| f.centroid_q.map(|q| (q, f.true_centroid_q))),
+            ),
+            flow_w_per_s: ErrorStats::of(
+                frames
+                    .iter()
+                    .filter_map(|f| f.flow_w_per_s.map(|w| (w, f.true_flow_w_per_s))),
+            ),
+            flow_w_without_derotation_per_s: ErrorStats::of(frames.iter().filter_map(|f| {
+                f.flow_w_without_derotation_per_s
+                    .map(|w| (w, f.true_flow_w_per_s))
+            })),
+            height_m: ErrorStats::of(
+                frames
+                    .iter()
+                    .filter_map(|f| f.height_m.map(|h| (z(h), z(f.true_height_m)))),
+            ),
+            lowest_q_height_m: frames
+                .iter()
+                .filter(|f| f.centroid_q.is_some())
+                .map(|f| f.true_height_m)
+                .reduce(f64::min),
+            render_wall_s: result.pipeline_times.render_s,
+            perception_wall_s: result.pipeline_times.perception_s,
         }
     }
 }

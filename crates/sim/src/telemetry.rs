@@ -60,6 +60,14 @@ pub struct TelemetryRecord {
     pub q_y: f64,
     /// Measured centroid feature `q`, body z.
     pub q_z: f64,
+    /// True centroid feature `q`, body x.
+    pub true_q_x: f64,
+    /// True centroid feature `q`, body y.
+    pub true_q_y: f64,
+    /// True centroid feature `q`, body z.
+    pub true_q_z: f64,
+    /// The height the source measured or carried (m; NaN when it has none).
+    pub measured_height_m: f64,
     /// Measured flow `W`, body x (1/s).
     pub w_x_per_s: f64,
     /// Measured flow `W`, body y (1/s).
@@ -88,6 +96,8 @@ pub struct TelemetryRecord {
     pub thrust_n: f64,
     /// True from the tick the motors are cut.
     pub motors_cut: bool,
+    /// The flight's phase: `hover`, `track`, `land` or `target-lost`.
+    pub phase: &'static str,
 }
 
 /// Writes `records` as CSV with a header row.

@@ -201,15 +201,31 @@ impl Renderer {
     /// index of the run's first pixel.
     #[inline(always)]
     fn shade(&self, view: &CameraView, put: impl FnMut(usize, &[u32])) {
+        let chunks = self.rays.x.len().div_ceil(CHUNK);
+        self.shade_chunks(view, 0..chunks, put);
+    }
+
+    /// [`shade`](Self::shade) for the pixels of chunks `chunks` only.
+    fn shade_chunks(
+        &self,
+        view: &CameraView,
+        chunks: std::ops::Range<usize>,
+        put: impl FnMut(usize, &[u32]),
+    ) {
         with_wide_vectors(
             #[inline(always)]
-            || self.shade_scalar_code(view, put),
+            || self.shade_scalar_code(view, chunks, put),
         )
     }
 
     /// [`shade`](Self::shade)'s body, written as plain loops for the compiler to vectorise.
     #[inline(always)]
-    fn shade_scalar_code(&self, view: &CameraView, mut put: impl FnMut(usize, &[u32])) {
+    fn shade_scalar_code(
+        &self,
+        view: &CameraView,
+        chunks: std::ops::Range<usize>,
+        mut put: impl FnMut(usize, &[u32]),
+    ) {
         // The geometry is worked in the deck frame (origin at the target centre, x toward the
         // bow), in f32: metres within a few km of the target.
         let deck_from_world = view.world_from_deck.inverse();
@@ -252,8 +268,12 @@ impl Renderer {
         let lod_bias = self.settings.lod_bias as f32;
         let table = &self.rays;
         let rows = table.x.chunks(CHUNK).zip(table.y.chunks(CHUNK));
-        for (chunk, ((ray_x, ray_y), footprint_scale)) in
-            rows.zip(table.footprint.chunks(CHUNK)).enumerate()
+        let (first, count) = (chunks.start, chunks.len());
+        for (chunk, ((ray_x, ray_y), footprint_scale)) in rows
+            .zip(table.footprint.chunks(CHUNK))
+            .enumerate()
+            .skip(first)
+            .take(count)
         {
             let n = ray_x.len();
             for k in 0..n.min(ray_y.len()).min(footprint_scale.len()) {
@@ -405,6 +425,40 @@ impl Renderer {
                 pixel[c] = self.expose(sum[c] as f32 * scale, &mut noise);
             }
         }
+    }
+
+    /// Renders a sharp RGB frame of one view like [`render_rgb`](Self::render_rgb), with the
+    /// image split into bands shaded on rayon's threads. The pixels are the same whatever the
+    /// number of threads.
+    pub fn render_rgb_parallel(&self, view: &CameraView, frame_index: u64, out: &mut RgbImage) {
+        if !self.plain_sensor() {
+            self.render_rgb(std::slice::from_ref(view), frame_index, out);
+            return;
+        }
+        let (w, h) = self.size();
+        if out.dimensions() != (w, h) {
+            *out = RgbImage::new(w, h);
+        }
+        let buffer: &mut [u8] = out;
+        let chunks = self.rays.x.len().div_ceil(CHUNK);
+        // A few bands per thread balance the sky/sea/deck mix between them.
+        let bands = (4 * rayon::current_num_threads()).clamp(1, chunks.max(1));
+        let chunks_per_band = chunks.div_ceil(bands);
+        let band_bytes = 3 * CHUNK * chunks_per_band;
+        buffer
+            .par_chunks_mut(band_bytes)
+            .enumerate()
+            .for_each(|(band, pixels)| {
+                let first = band * chunks_per_band;
+                let base = first * CHUNK;
+                self.shade_chunks(view, first..(first + chunks_per_band).min(chunks), |start, colours| {
+                    let offset = 3 * (start - base);
+                    let out = pixels[offset..offset + 3 * colours.len()].chunks_exact_mut(3);
+                    for (pixel, &colour) in out.zip(colours) {
+                        pixel.copy_from_slice(&unpack_rgb(colour));
+                    }
+                });
+            });
     }
 
     /// Renders a grey frame (Rec. 601 luma) averaged over `views` into `out`.

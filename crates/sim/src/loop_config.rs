@@ -1,0 +1,537 @@
+//! Scenario sections for the sensors in the loop and the flight's phases: `[measurement]`
+//! (which source, its rates, latency and compensation), `[imu]` and `[mission]`.
+//!
+//! ```toml
+//! [measurement]
+//! source = "camera"          # ideal | sensors | camera
+//! camera_hz = 30             # camera frame rate (camera)
+//! latency_ms = 30.0          # exposure → measurement available (camera, sensors)
+//! latency_jitter_ms = 0.0    # plus a uniform random extra in [0, jitter]
+//! imu_time_offset_ms = 0.0   # the frames' timestamps minus the IMU clock's
+//! compensation = "imu"       # none | imu: carry the measurement to the control time
+//! estimator = "wls"          # wls | annulus (camera)
+//! derotation = true          # subtract the gyro's rotation from the flow (camera)
+//! points = 300               # flow points per frame (camera)
+//! compare_without_derotation = false  # also measure W without derotation, for the summary
+//! gps_hz = 10                # GPS fix rate (sensors)
+//! gps_position_noise_m = 0.05
+//! gps_velocity_noise_mps = 0.05
+//!
+//! [imu]                      # ADIS16448-class defaults
+//! gyro_noise_density = 3.4e-4        # rad/s/√Hz
+//! gyro_bias_random_walk = 3.8785e-5  # rad/s²/√Hz
+//! accel_noise_density = 4.0e-3       # m/s²/√Hz
+//! accel_bias_random_walk = 6.0e-3    # m/s³/√Hz
+//! vibration = false
+//!
+//! [mission]
+//! mode = "land"              # land | hover-then-land | track-sinusoid
+//! detect_frames = 5          # frames with the target before the landing starts
+//! sinusoid_amplitude_m = [1.0, 0.0]  # north, east (track-sinusoid)
+//! sinusoid_period_s = 8.0
+//! target_lost = "hold"       # hold | climb | abort
+//! target_lost_after_s = 1.0
+//! commit_height_m = 1.0      # below it the landing goes on without the target in view
+//! ```
+
+use serde::Deserialize;
+
+use deckland_vision::flow::FlowEstimator;
+
+use crate::imu::{ImuSpec, Vibration};
+use crate::scenario::{ScenarioError, check, invalid};
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub(crate) enum RawMeasurementSource {
+    Ideal,
+    Sensors,
+    Camera,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawCompensation {
+    None,
+    Imu,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawEstimator {
+    Wls,
+    Annulus,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(crate) struct RawMeasurement {
+    pub(crate) source: RawMeasurementSource,
+    pub(crate) centroid_noise_bound: f64,
+    pub(crate) flow_noise_bound_per_s: f64,
+    camera_hz: i64,
+    latency_ms: f64,
+    latency_jitter_ms: f64,
+    imu_time_offset_ms: f64,
+    compensation: RawCompensation,
+    estimator: RawEstimator,
+    derotation: bool,
+    points: i64,
+    compare_without_derotation: bool,
+    gps_hz: i64,
+    gps_position_noise_m: f64,
+    gps_velocity_noise_mps: f64,
+}
+
+impl Default for RawMeasurement {
+    fn default() -> Self {
+        Self {
+            source: RawMeasurementSource::Ideal,
+            centroid_noise_bound: 0.0,
+            flow_noise_bound_per_s: 0.0,
+            // DESIGN.md's camera rate; the paper's Gazebo camera ran at 30 fps too.
+            camera_hz: 30,
+            // About what an onboard computer takes to run the pipeline on a 640×480 frame.
+            latency_ms: 30.0,
+            latency_jitter_ms: 0.0,
+            imu_time_offset_ms: 0.0,
+            compensation: RawCompensation::Imu,
+            estimator: RawEstimator::Wls,
+            derotation: true,
+            points: 300,
+            compare_without_derotation: false,
+            gps_hz: 10,
+            // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.
+            gps_position_noise_m: 0.05,
+            gps_velocity_noise_mps: 0.05,
+        }
+    }
+}
+
+/// When a measurement reaches the outer loop, and how it is carried to the control time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasurementTiming {
+    /// Exposure (or fix) to availability (ns).
+    pub latency_ns: u64,
+    /// A uniform random extra latency in `[0, jitter]` (ns).
+    pub latency_jitter_ns: u64,
+    /// The measurements' timestamps minus the IMU clock (ns).
+    pub imu_time_offset_ns: i64,
+    /// Whether the measurement is carried forward to the control time with the IMU.
+    pub compensation: Compensation,
+}
+
+/// Latency compensation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compensation {
+    /// The newest measurement is used as it was at its exposure.
+    None,
+    /// The newest measurement is propagated to the control time on the IMU samples.
+    Imu,
+}
+
+/// The camera pipeline's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraPipelineSpec {
+    /// Frame rate (Hz).
+    pub camera_hz: u64,
+    /// Which estimator computes `W`.
+    pub estimator: FlowEstimator,
+    /// Derotate the flow with the gyro.
+    pub derotation: bool,
+    /// Flow points per frame.
+    pub points: usize,
+    /// Also measure `W` without derotation (reported in the summary only).
+    pub compare_without_derotation: bool,
+}
+
+/// The GPS-like receiver of the `sensors` source.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GpsSpec {
+    /// Fix rate (Hz).
+    pub rate_hz: u64,
+    /// Standard deviation of each position axis (m).
+    pub position_noise_m: f64,
+    /// Standard deviation of each velocity axis (m/s).
+    pub velocity_noise_mps: f64,
+}
+
+/// Which measurement source feeds the law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MeasurementSpec {
+    /// Features computed from the true state, with optional bounded noise.
+    Ideal {
+        /// Bound on the norm of the noise added to `q`.
+        centroid_noise_bound: f64,
+        /// Bound on the norm of the noise added to `W` (1/s).
+        flow_noise_bound_per_s: f64,
+    },
+    /// Features from GPS-like position and velocity fixes and the IMU's attitude (result C).
+    Sensors {
+        /// The receiver.
+        gps: GpsSpec,
+        /// Latency and compensation.
+        timing: MeasurementTiming,
+    },
+    /// Features from rendered frames through the vision pipeline (results D, E).
+    Camera {
+        /// The pipeline.
+        pipeline: CameraPipelineSpec,
+        /// Latency and compensation.
+        timing: MeasurementTiming,
+    },
+}
+
+impl MeasurementSpec {
+    /// The name used in `summary.json`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Ideal { .. } => "ideal",
+            Self::Sensors { .. } => "sensors",
+            Self::Camera { .. } => "camera",
+        }
+    }
+}
+
+fn ms_to_ns(ms: f64) -> i64 {
+    (ms * 1e6).round() as i64
+}
+
+pub(crate) fn validate_measurement(
+    m: &RawMeasurement,
+    origin: &str,
+) -> Result<MeasurementSpec, ScenarioError> {
+    let timing = || -> Result<MeasurementTiming, ScenarioError> {
+        let latency = check(origin, "measurement.latency_ms", m.latency_ms, 0.0, 2000.0, "[0, 2000] ms")?;
+        let jitter = check(
+            origin,
+            "measurement.latency_jitter_ms",
+            m.latency_jitter_ms,
+            0.0,
+            2000.0,
+            "[0, 2000] ms",
+        )?;
+        let offset = check(
+            origin,
+            "measurement.imu_time_offset_ms",
+            m.imu_time_offset_ms,
+            -500.0,
+            500.0,
+            "[−500, 500] ms",
+        )?;
+        Ok(MeasurementTiming {
+            latency_ns: ms_to_ns(latency) as u64,
+            latency_jitter_ns: ms_to_ns(jitter) as u64,
+            imu_time_offset_ns: ms_to_ns(offset),
+            compensation: match m.compensation {
+                RawCompensation::None => Compensation::None,
+                RawCompensation::Imu => Compensation::Imu,
+            },
+        })
+    };
+    Ok(match m.source {
+        RawMeasurementSource::Ideal => MeasurementSpec::Ideal {
+            centroid_noise_bound: check(
+                origin,
+                "measurement.centroid_noise_bound",
+                m.centroid_noise_bound,
+                0.0,
+                10.0,
+                "[0, 10]",
+            )?,
+            flow_noise_bound_per_s: check(
+                origin,
+                "measurement.flow_noise_bound_per_s",
+                m.flow_noise_bound_per_s,
+                0.0,
+                10.0,
+                "[0, 10] 1/s",
+            )?,
+        },
+        RawMeasurementSource::Sensors => {
+            if !(1..=1000).contains(&m.gps_hz) {
+                return Err(invalid(origin, "measurement.gps_hz", m.gps_hz, "1 to 1000 Hz"));
+            }
+            MeasurementSpec::Sensors {
+                gps: GpsSpec {
+                    rate_hz: m.gps_hz as u64,
+                    position_noise_m: check(
+                        origin,
+                        "measurement.gps_position_noise_m",
+                        m.gps_position_noise_m,
+                        0.0,
+                        100.0,
+                        "[0, 100] m",
+                    )?,
+                    velocity_noise_mps: check(
+                        origin,
+                        "measurement.gps_velocity_noise_mps",
+                        m.gps_velocity_noise_mps,
+                        0.0,
+                        100.0,
+                        "[0, 100] m/s",
+                    )?,
+                },
+                timing: timing()?,
+            }
+        }
+        RawMeasurementSource::Camera => {
+            if !(1..=1000).contains(&m.camera_hz) {
+                return Err(invalid(origin, "measurement.camera_hz", m.camera_hz, "1 to 1000 Hz"));
+            }
+            if !(12..=5000).contains(&m.points) {
+                return Err(invalid(origin, "measurement.points", m.points, "12 to 5000"));
+            }
+            MeasurementSpec::Camera {
+                pipeline: CameraPipelineSpec {
+                    camera_hz: m.camera_hz as u64,
+                    estimator: match m.estimator {
+                        RawEstimator::Wls => FlowEstimator::WeightedLeastSquares,
+                        RawEstimator::Annulus => FlowEstimator::Annulus,
+                    },
+                    derotation: m.derotation,
+                    points: m.points as usize,
+                    compare_without_derotation: m.compare_without_derotation,
+                },
+                timing: timing()?,
+            }
+        }
+    })
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(crate) struct RawImu {
+    gyro_noise_density: f64,
+    gyro_bias_random_walk: f64,
+    gyro_turn_on_bias_std: f64,
+    accel_noise_density: f64,
+    accel_bias_random_walk: f64,
+    accel_turn_on_bias_std: f64,
+    vibration: bool,
+    vibration_frequency_hz: f64,
+    vibration_accel_mps2: f64,
+    vibration_gyro_radps: f64,
+}
+
+impl Default for RawImu {
+    fn default() -> Self {
+        let s = ImuSpec::ADIS16448;
+        let v = ImuSpec::DEFAULT_VIBRATION;
+        Self {
+            gyro_noise_density: s.gyro_noise_density,
+            gyro_bias_random_walk: s.gyro_bias_random_walk,
+            gyro_turn_on_bias_std: s.gyro_turn_on_bias_std,
+            accel_noise_density: s.accel_noise_density,
+            accel_bias_random_walk: s.accel_bias_random_walk,
+            accel_turn_on_bias_std: s.accel_turn_on_bias_std,
+            vibration: false,
+            vibration_frequency_hz: v.frequency_hz,
+            vibration_accel_mps2: v.accel_amplitude_mps2,
+            vibration_gyro_radps: v.gyro_amplitude_radps,
+        }
+    }
+}
+
+pub(crate) fn validate_imu(raw: &RawImu, origin: &str) -> Result<ImuSpec, ScenarioError> {
+    let nonneg = |key: &str, value: f64| check(origin, key, value, 0.0, 100.0, "[0, 100]");
+    Ok(ImuSpec {
+        gyro_noise_density: nonneg("imu.gyro_noise_density", raw.gyro_noise_density)?,
+        gyro_bias_random_walk: nonneg("imu.gyro_bias_random_walk", raw.gyro_bias_random_walk)?,
+        gyro_turn_on_bias_std: nonneg("imu.gyro_turn_on_bias_std", raw.gyro_turn_on_bias_std)?,
+        accel_noise_density: nonneg("imu.accel_noise_density", raw.accel_noise_density)?,
+        accel_bias_random_walk: nonneg("imu.accel_bias_random_walk", raw.accel_bias_random_walk)?,
+        accel_turn_on_bias_std: nonneg("imu.accel_turn_on_bias_std", raw.accel_turn_on_bias_std)?,
+        vibration: if raw.vibration {
+            Some(Vibration {
+                frequency_hz: check(
+                    origin,
+                    "imu.vibration_frequency_hz",
+                    raw.vibration_frequency_hz,
+                    0.0,
+                    1e4,
+                    "[0, 10000] Hz",
+                )?,
+                accel_amplitude_mps2: nonneg("imu.vibration_accel_mps2", raw.vibration_accel_mps2)?,
+                gyro_amplitude_radps: nonneg("imu.vibration_gyro_radps", raw.vibration_gyro_radps)?,
+            })
+        } else {
+            None
+        },
+    })
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawMode {
+    Land,
+    HoverThenLand,
+    TrackSinusoid,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawTargetLost {
+    Hold,
+    Climb,
+    Abort,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(crate) struct RawMission {
+    mode: RawMode,
+    detect_frames: i64,
+    sinusoid_amplitude_m: [f64; 2],
+    sinusoid_period_s: f64,
+    target_lost: RawTargetLost,
+    target_lost_after_s: f64,
+    commit_height_m: f64,
+    climb_speed_mps: f64,
+}
+
+impl Default for RawMission {
+    fn default() -> Self {
+        Self {
+            mode: RawMode::Land,
+            detect_frames: 5,
+            sinusoid_amplitude_m: [1.0, 0.0],
+            sinusoid_period_s: 8.0,
+            target_lost: RawTargetLost::Hold,
+            target_lost_after_s: 1.0,
+            // A 1 m target fills a 90° camera's view at about 0.7 m: below 1 m the last metre is
+            // flown on the carried features.
+            commit_height_m: 1.0,
+            climb_speed_mps: 0.5,
+        }
+    }
+}
+
+/// What the flight does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MissionMode {
+    /// The landing law from the first tick (results A–C).
+    Land,
+    /// Hold the start position until the target has been seen in `detect_frames` frames in a
+    /// row, then land (result E).
+    HoverThenLand {
+        /// Consecutive frames with the target.
+        detect_frames: u32,
+    },
+    /// Fly a horizontal sinusoid about the start position at constant height (result D): no
+    /// landing; the run lasts `duration_s`.
+    TrackSinusoid {
+        /// Amplitude north and east (m).
+        amplitude_m: [f64; 2],
+        /// Period (s).
+        period_s: f64,
+    },
+}
+
+/// What happens when the landing loses the target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TargetLostPolicy {
+    /// Hold the position where it was lost, and land again once it is back in view.
+    Hold,
+    /// Climb back to the start height, holding the horizontal position, and land again once it
+    /// is back in view.
+    Climb,
+    /// End the run (outcome `aborted`).
+    Abort,
+}
+
+impl TargetLostPolicy {
+    /// The name in scenario files and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Hold => "hold",
+            Self::Climb => "climb",
+            Self::Abort => "abort",
+        }
+    }
+}
+
+/// The flight's phases and its target-loss policy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionSpec {
+    /// What the flight does.
+    pub mode: MissionMode,
+    /// On losing the target during the landing.
+    pub target_lost: TargetLostPolicy,
+    /// The target is lost when no frame has measured `q` for this long (ns).
+    pub target_lost_after_ns: u64,
+    /// Below this estimated height the target may leave the view (m).
+    pub commit_height_m: f64,
+    /// Climb rate of the `climb` policy (m/s).
+    pub climb_speed_mps: f64,
+}
+
+pub(crate) fn validate_mission(raw: &RawMission, origin: &str) -> Result<MissionSpec, ScenarioError> {
+    let mode = match raw.mode {
+        RawMode::Land => MissionMode::Land,
+        RawMode::HoverThenLand => {
+            if !(1..=1000).contains(&raw.detect_frames) {
+                return Err(invalid(origin, "mission.detect_frames", raw.detect_frames, "1 to 1000"));
+            }
+            MissionMode::HoverThenLand {
+                detect_frames: raw.detect_frames as u32,
+            }
+        }
+        RawMode::TrackSinusoid => {
+            for (i, a) in raw.sinusoid_amplitude_m.iter().enumerate() {
+                check(
+                    origin,
+                    &format!("mission.sinusoid_amplitude_m.{i}"),
+                    *a,
+                    -100.0,
+                    100.0,
+                    "[−100, 100] m",
+                )?;
+            }
+            MissionMode::TrackSinusoid {
+                amplitude_m: raw.sinusoid_amplitude_m,
+                period_s: check(
+                    origin,
+                    "mission.sinusoid_period_s",
+                    raw.sinusoid_period_s,
+                    0.5,
+                    1000.0,
+                    "[0.5, 1000] s",
+                )?,
+            }
+        }
+    };
+    let after = check(
+        origin,
+        "mission.target_lost_after_s",
+        raw.target_lost_after_s,
+        0.0,
+        1000.0,
+        "[0, 1000] s",
+    )?;
+    Ok(MissionSpec {
+        mode,
+        target_lost: match raw.target_lost {
+            RawTargetLost::Hold => TargetLostPolicy::Hold,
+            RawTargetLost::Climb => TargetLostPolicy::Climb,
+            RawTargetLost::Abort => TargetLostPolicy::Abort,
+        },
+        target_lost_after_ns: (after * 1e9).round() as u64,
+        commit_height_m: check(
+            origin,
+            "mission.commit_height_m",
+            raw.commit_height_m,
+            0.0,
+            100.0,
+            "[0, 100] m",
+        )?,
+        climb_speed_mps: check(
+            origin,
+            "mission.climb_speed_mps",
+            raw.climb_speed_mps,
+            0.01,
+            10.0,
+            "[0.01, 10] m/s",
+        )?,
+    })
+}
