@@ -164,6 +164,7 @@ pub struct LandmarkScratch {
     samples: Vec<Sample>,
     pts: Vec<V2>,
     edge_pts: Vec<V2>,
+    edge_ideal_pts: Vec<V2>,
     values: Vec<f64>,
 }
 
@@ -256,6 +257,7 @@ pub fn detect_red_square_through(
         samples,
         pts,
         edge_pts,
+        edge_ideal_pts,
         values,
     } = scratch;
 
@@ -302,7 +304,15 @@ pub fn detect_red_square_through(
         values,
         pts,
     };
-    measure_sides(&img, contour, vertices, &mut bufs, edges, edge_pts, lens);
+    measure_sides(
+        &img,
+        contour,
+        vertices,
+        &mut bufs,
+        edges,
+        (edge_pts, edge_ideal_pts),
+        lens,
+    );
     if edges.is_empty() {
         return Ok(Some(square));
     }
@@ -319,7 +329,7 @@ pub fn detect_red_square_through(
     square.corners_px = corners_from_sides(
         &sides,
         edges,
-        edge_pts,
+        edge_ideal_pts,
         contour,
         &img,
         config.border_margin_px,
@@ -746,6 +756,9 @@ struct Edge {
     /// The line fitted in ideal pixels, with a lens: pieces of one side the lens bows are
     /// collinear there, not in the image.
     ideal_line: Option<Line>,
+    /// The same points in ideal pixels, with a lens, in `edge_ideal_pts[ideal_lo..ideal_hi]`.
+    ideal_lo: usize,
+    ideal_hi: usize,
     /// Inlier edge points in `edge_pts[pts_lo..pts_hi]`.
     pts_lo: usize,
     pts_hi: usize,
@@ -970,11 +983,12 @@ fn measure_sides(
     vertices: &[usize],
     bufs: &mut FitBufs,
     edges: &mut Vec<Edge>,
-    edge_pts: &mut Vec<V2>,
+    (edge_pts, edge_ideal_pts): (&mut Vec<V2>, &mut Vec<V2>),
     lens: Option<&dyn LensMap>,
 ) {
     edges.clear();
     edge_pts.clear();
+    edge_ideal_pts.clear();
     let n = contour.len();
     let m = vertices.len();
     let (wm, hm) = (img.w as isize - 1, img.h as isize - 1);
@@ -1030,8 +1044,11 @@ fn measure_sides(
         };
         // Straightness is judged where the side is straight: in ideal pixels, with a lens
         // (only needed when the side looks bowed in the image: the lens bends long sides).
-        let rms = match lens {
-            Some(lens) if fit.rms > MAX_SIDE_RMS_PX => ideal_rms(bufs.pts, lens, fit.line.n),
+        let ideal = lens.map(|lens| to_ideal(bufs.pts, lens));
+        let ideal_line = ideal.as_ref().and_then(|pts| fit_line(pts, fit.line.n));
+        let rms = match (&ideal, ideal_line) {
+            (Some(pts), Some(line)) if fit.rms > MAX_SIDE_RMS_PX => rms_about(pts, &line),
+            (Some(_), None) => f64::INFINITY,
             _ => fit.rms,
         };
         if fit.inliers < 6 || (fit.inliers as f64) < 0.6 * fit.valid as f64 || rms > MAX_SIDE_RMS_PX
@@ -1045,9 +1062,10 @@ fn measure_sides(
         if sticks_out {
             continue;
         }
-        let ideal_line = lens.and_then(|lens| fit_line(&to_ideal(bufs.pts, lens), fit.line.n));
         let pts_lo = edge_pts.len();
         edge_pts.extend_from_slice(bufs.pts);
+        let ideal_lo = edge_ideal_pts.len();
+        edge_ideal_pts.extend_from_slice(ideal.as_deref().unwrap_or_default());
         edges.push(Edge {
             ia,
             ib,
@@ -1058,6 +1076,8 @@ fn measure_sides(
             ideal_line,
             pts_lo,
             pts_hi: edge_pts.len(),
+            ideal_lo,
+            ideal_hi: edge_ideal_pts.len(),
             class: None,
         });
     }
@@ -1074,36 +1094,24 @@ fn to_ideal(pts: &[V2], lens: &dyn LensMap) -> Vec<V2> {
         .collect()
 }
 
-/// RMS distance of `pts` (image pixels) from their line fitted in ideal pixels.
-fn ideal_rms(pts: &[V2], lens: &dyn LensMap, n_ref: V2) -> f64 {
-    let ideal = to_ideal(pts, lens);
-    fit_line(&ideal, n_ref).map_or(f64::INFINITY, |line| {
-        (ideal.iter().map(|p| line.dist(*p).powi(2)).sum::<f64>() / ideal.len() as f64).sqrt()
-    })
+/// RMS distance of `pts` from `line`.
+fn rms_about(pts: &[V2], line: &Line) -> f64 {
+    (pts.iter().map(|p| line.dist(*p).powi(2)).sum::<f64>() / pts.len() as f64).sqrt()
 }
 
-/// The intersection of the sides of classes `ka` and `ka + 1`, both fitted in ideal pixels and
-/// mapped back to the image. Straight lines fitted to sides the lens bows meet off the corner by
-/// a fraction of the bow (a few pixels for sides several hundred pixels long), enough to fail
-/// the corner's tests.
-fn corner_through_lens(
-    ka: usize,
-    sides: &Sides,
-    edges: &[Edge],
-    edge_pts: &[V2],
-    lens: &dyn LensMap,
-) -> Option<V2> {
-    let side_line = |k: usize| -> Option<Line> {
+/// Each side's line fitted in ideal pixels, through the ideal points of all its pieces.
+/// Straight lines fitted in the image to sides the lens bows meet off the corner by a fraction
+/// of the bow (a few pixels for sides several hundred pixels long), enough to fail the corner's
+/// tests; these lines meet at the corner.
+fn ideal_side_lines(sides: &Sides, edges: &[Edge], edge_ideal_pts: &[V2]) -> [Option<Line>; 4] {
+    std::array::from_fn(|k| {
         let pts: Vec<V2> = edges
             .iter()
             .filter(|e| e.class == Some(k))
-            .flat_map(|e| edge_pts[e.pts_lo..e.pts_hi].iter().copied())
+            .flat_map(|e| edge_ideal_pts[e.ideal_lo..e.ideal_hi].iter().copied())
             .collect();
-        fit_line(&to_ideal(&pts, lens), sides.lines[k]?.n)
-    };
-    let x = intersect(&side_line(ka)?, &side_line((ka + 1) % 4)?)?;
-    let image = lens.image_from_ideal(Point2::new(x.x, x.y))?;
-    Some(V2::new(image.x, image.y))
+        fit_line(&pts, sides.lines[k]?.n)
+    })
 }
 
 fn normal_angle_deg(n: V2) -> f64 {
@@ -1380,13 +1388,14 @@ fn intersect(a: &Line, b: &Line) -> Option<V2> {
 fn corners_from_sides(
     sides: &Sides,
     edges: &[Edge],
-    edge_pts: &[V2],
+    edge_ideal_pts: &[V2],
     contour: &[(isize, isize)],
     img: &Img,
     margin: f64,
     lens: Option<&dyn LensMap>,
 ) -> [Option<Point2<f64>>; 4] {
     let mut out = [None; 4];
+    let ideal_lines = lens.map(|lens| (lens, ideal_side_lines(sides, edges, edge_ideal_pts)));
     // Intersections of consecutive sides, observed or not.
     let mut xs: [Option<V2>; 4] = [None; 4];
     for (j, x) in xs.iter_mut().enumerate() {
@@ -1398,11 +1407,13 @@ fn corners_from_sides(
             }
         }
         // A refit that lands far from the image-space intersection is not trusted.
-        if let (Some(lens), Some(straight)) = (lens, *x)
-            && let Some(refined) = corner_through_lens(ka, sides, edges, edge_pts, lens)
-            && (refined - straight).norm() < 6.0
+        if let (Some((lens, ideal)), Some(straight)) = (&ideal_lines, *x)
+            && let (Some(la), Some(lb)) = (ideal[ka], ideal[(ka + 1) % 4])
+            && let Some(corner) = intersect(&la, &lb)
+            && let Some(refined) = lens.image_from_ideal(Point2::new(corner.x, corner.y))
+            && (refined.coords - straight).norm() < 6.0
         {
-            *x = Some(refined);
+            *x = Some(refined.coords);
         }
     }
     // A square under mild perspective has sides of similar length; otherwise some "side" is

@@ -1,5 +1,7 @@
 //! The ray-cast renderer.
 
+use std::sync::{Arc, Mutex};
+
 use image::{GrayImage, RgbImage};
 use nalgebra::{Matrix3, Point2, UnitQuaternion, Vector2, Vector3};
 use rand::SeedableRng;
@@ -137,10 +139,10 @@ pub struct Renderer {
     mount: CameraMount,
     /// Per pixel, row-major: the pixel's ray in the camera frame.
     rays: RayTable,
-    deck: MipTexture,
+    deck: Arc<MipTexture>,
     deck_half_size_m: Vector2<f32>,
     deck_texel_m: f32,
-    sea: MipTexture,
+    sea: Arc<MipTexture>,
     sea_texel_m: f32,
     sky: [u32; 65],
     settings: RenderSettings,
@@ -163,8 +165,8 @@ impl Renderer {
         settings: RenderSettings,
     ) -> Self {
         let rays = RayTable::new(&model);
-        let deck = bake_deck(layout, settings.deck_texel_m, settings.seed);
-        let sea = bake_sea(settings.sea_texel_m, settings.seed);
+        let deck = cached_deck(layout, settings.deck_texel_m, settings.seed);
+        let sea = Arc::new(bake_sea(settings.sea_texel_m, settings.seed));
         Self {
             model,
             mount,
@@ -503,25 +505,33 @@ struct RayTable {
 
 impl RayTable {
     fn new(model: &CameraModel) -> Self {
-        let (w, h) = (model.intrinsics().width_px, model.intrinsics().height_px);
-        let count = (w * h) as usize;
+        let (w, h) = (
+            model.intrinsics().width_px as usize,
+            model.intrinsics().height_px as usize,
+        );
+        // The rays of a (w + 1) × (h + 1) grid of pixel centres, rows in parallel: each pixel's
+        // size comes from its neighbours to the right and below, so every ray is inverted once.
+        let grid: Vec<Option<Vector3<f64>>> = (0..=h)
+            .into_par_iter()
+            .flat_map_iter(|v| {
+                (0..=w).map(move |u| {
+                    model
+                        .pixel_to_ray(&Point2::new(u as f64, v as f64))
+                        .map(|r| r.into_inner())
+                })
+            })
+            .collect();
+        let at = |u: usize, v: usize| grid[v * (w + 1) + u];
+        let count = w * h;
         let mut table = Self {
             x: Vec::with_capacity(count),
             y: Vec::with_capacity(count),
             footprint: Vec::with_capacity(count),
         };
+        let angle = |a: &Vector3<f64>, b: &Vector3<f64>| a.dot(b).clamp(-1.0, 1.0).acos();
         for v in 0..h {
             for u in 0..w {
-                let (uf, vf) = (f64::from(u), f64::from(v));
-                let ray_at = |u: f64, v: f64| {
-                    model
-                        .pixel_to_ray(&Point2::new(u, v))
-                        .map(|r| r.into_inner())
-                };
-                let (ray, across, down) =
-                    (ray_at(uf, vf), ray_at(uf + 1.0, vf), ray_at(uf, vf + 1.0));
-                let angle = |a: &Vector3<f64>, b: &Vector3<f64>| a.dot(b).clamp(-1.0, 1.0).acos();
-                let (ray, size) = match (ray, across, down) {
+                let (ray, size) = match (at(u, v), at(u + 1, v), at(u, v + 1)) {
                     (Some(r), Some(a), Some(d)) if r.z > 0.0 => {
                         (r, angle(&r, &a).max(angle(&r, &d)))
                     }
@@ -539,6 +549,34 @@ impl RayTable {
         }
         table
     }
+}
+
+/// Deck textures baked in this process, newest last: runs of one scenario (a sweep, a
+/// benchmark) share the texture instead of baking it again (a third of a second for the default
+/// deck). Baking is deterministic, so sharing changes no pixel.
+type DeckKey = (TargetLayout, u64, u64);
+static DECK_CACHE: Mutex<Vec<(DeckKey, Arc<MipTexture>)>> = Mutex::new(Vec::new());
+/// Textures kept: a 10 m × 6 m deck at 5 mm is about 13 MB with its mip levels.
+const DECK_CACHE_ENTRIES: usize = 4;
+
+fn cached_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> Arc<MipTexture> {
+    let key = (layout.clone(), texel_m.to_bits(), seed);
+    // A poisoned lock only means another thread panicked while holding it; the list is intact.
+    if let Some((_, texture)) = DECK_CACHE
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .iter()
+        .find(|(k, _)| *k == key)
+    {
+        return Arc::clone(texture);
+    }
+    let texture = Arc::new(bake_deck(layout, texel_m, seed));
+    let mut cache = DECK_CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if cache.len() >= DECK_CACHE_ENTRIES {
+        cache.remove(0);
+    }
+    cache.push((key, Arc::clone(&texture)));
+    texture
 }
 
 /// The texels of a `width` × `height` image, row-major, rows computed in parallel. Each texel
