@@ -112,6 +112,13 @@ pub struct FrameMeasurement {
     pub estimator: FlowEstimator,
 }
 
+#[derive(Default)]
+struct SecondHalf {
+    tracked: Vec<Point2<f32>>,
+    status: Vec<TrackStatus>,
+    scratch: LkScratch,
+}
+
 struct PreviousFrame {
     t_s: f64,
     eta_in_body: Vector3<f64>,
@@ -131,6 +138,8 @@ pub struct Perception {
     points: Vec<Point2<f32>>,
     tracked: Vec<Point2<f32>>,
     status: Vec<TrackStatus>,
+    /// Buffers for the second half of the points, tracked on another thread.
+    second_half: SecondHalf,
     pairs: Vec<BearingPair>,
     lk_scratch: LkScratch,
     selection_scratch: SelectionScratch,
@@ -154,6 +163,7 @@ impl Perception {
             points: Vec::new(),
             tracked: Vec::new(),
             status: Vec::new(),
+            second_half: SecondHalf::default(),
             pairs: Vec::new(),
             lk_scratch: LkScratch::default(),
             selection_scratch: SelectionScratch::default(),
@@ -204,16 +214,65 @@ impl Perception {
             });
         }
         let eta = imu.world_from_body.inverse_transform_vector(&Vector3::z());
+        let Self {
+            camera,
+            mount,
+            config,
+            grid,
+            pyramids,
+            current,
+            previous,
+            gray,
+            points,
+            tracked,
+            status,
+            second_half,
+            pairs,
+            lk_scratch,
+            selection_scratch,
+            flow_scratch,
+            landmark_scratch,
+        } = self;
+        let (camera, mount, config) = (&*camera, &*mount, &*config);
+        let [first_pyramid, second_pyramid] = pyramids;
+        let (before, after) = if *current == 0 {
+            (&*first_pyramid, second_pyramid)
+        } else {
+            (&*second_pyramid, first_pyramid)
+        };
+        let previous = previous.take();
 
-        // q from the red square.
-        let lens = (!self.camera.distortion().is_none()).then_some(&self.camera as &dyn LensMap);
-        let square = detect_red_square_through(
-            frame,
-            &self.config.landmarks,
-            &mut self.landmark_scratch,
-            lens,
-        )
-        .map_err(|e| VisionError::FrameBuffer {
+        // Stage 1, two tasks: the red square → q and the height; this frame's grey pyramid and
+        // the points chosen in the previous frame's.
+        let (square, ()) = rayon::join(
+            || {
+                let lens = (!camera.distortion().is_none()).then_some(camera as &dyn LensMap);
+                detect_red_square_through(frame, &config.landmarks, landmark_scratch, lens)
+            },
+            || {
+                rgb_to_gray(frame, gray);
+                after.build(
+                    &GrayImageRef {
+                        width,
+                        height,
+                        pixels: gray,
+                    },
+                    config.lk.levels.max(2),
+                );
+                match &previous {
+                    Some(previous) => select_points(
+                        &config.selection,
+                        grid,
+                        &previous.eta_in_body,
+                        before,
+                        points,
+                        selection_scratch,
+                    ),
+                    None => points.clear(),
+                }
+            },
+        );
+        let square = square.map_err(|e| VisionError::FrameBuffer {
             expected: 3 * width * height,
             actual: match e {
                 crate::landmarks::LandmarkError::BufferSize { actual, .. } => actual,
@@ -221,101 +280,83 @@ impl Perception {
         })?;
         let corners_px = square.map_or([None; 4], |s| s.corners_px);
         let landmarks_seen = corners_px.iter().filter(|c| c.is_some()).count();
-        let q = match square {
-            None => Err(Missing::NoTarget),
-            Some(_) => centroid_feature(&self.camera, &self.mount, &corners_px, &eta)
-                .ok_or(Missing::TooFewCorners),
+        let (q, height_m) = match square {
+            None => (Err(Missing::NoTarget), Err(Missing::NoTarget)),
+            Some(_) => (
+                centroid_feature(camera, mount, &corners_px, &eta).ok_or(Missing::TooFewCorners),
+                height_from_square(camera, mount, &corners_px, &eta, config.square_side_m)
+                    .ok_or(Missing::TooFewCorners),
+            ),
         };
 
-        let height_m = match square {
-            None => Err(Missing::NoTarget),
-            Some(_) => height_from_square(
-                &self.camera,
-                &self.mount,
-                &corners_px,
-                &eta,
-                self.config.square_side_m,
-            )
-            .ok_or(Missing::TooFewCorners),
-        };
-
-        // W from the flow between the previous frame and this one.
-        rgb_to_gray(frame, &mut self.gray);
-        let next = 1 - self.current;
-        self.pyramids[next].build(
-            &GrayImageRef {
-                width,
-                height,
-                pixels: &self.gray,
-            },
-            self.config.lk.levels.max(2),
-        );
+        // Stage 2: W from the flow between the previous frame and this one, the points tracked
+        // in two halves at once (each point's track depends on no other).
+        let after = &*after;
         let mut points_tracked = 0;
-        let w = match self.previous.take() {
+        let w = match previous {
             None => {
-                self.points.clear();
-                self.tracked.clear();
-                self.status.clear();
+                tracked.clear();
+                status.clear();
                 Err(Missing::FirstFrame)
             }
             Some(previous) => {
-                let (before, after) = (&self.pyramids[self.current], &self.pyramids[next]);
-                select_points(
-                    &self.config.selection,
-                    &self.grid,
-                    &previous.eta_in_body,
-                    before,
-                    &mut self.points,
-                    &mut self.selection_scratch,
+                let half = points.len() / 2;
+                let (first, second) = points.split_at(half);
+                let SecondHalf {
+                    tracked: tracked_second,
+                    status: status_second,
+                    scratch: scratch_second,
+                } = second_half;
+                rayon::join(
+                    || track(&config.lk, before, after, first, None, tracked, status, lk_scratch),
+                    || {
+                        track(
+                            &config.lk,
+                            before,
+                            after,
+                            second,
+                            None,
+                            tracked_second,
+                            status_second,
+                            scratch_second,
+                        )
+                    },
                 );
-                track(
-                    &self.config.lk,
-                    before,
-                    after,
-                    &self.points,
-                    None,
-                    &mut self.tracked,
-                    &mut self.status,
-                    &mut self.lk_scratch,
-                );
-                self.pairs.clear();
+                tracked.extend_from_slice(tracked_second);
+                status.extend_from_slice(status_second);
+                pairs.clear();
                 let bearing = |p: &Point2<f32>| {
-                    self.camera
+                    camera
                         .pixel_to_ray(&Point2::new(f64::from(p.x), f64::from(p.y)))
-                        .map(|ray| self.mount.direction_in_body(&ray))
+                        .map(|ray| mount.direction_in_body(&ray))
                 };
-                for ((a, b), s) in self.points.iter().zip(&self.tracked).zip(&self.status) {
+                for ((a, b), s) in points.iter().zip(tracked.iter()).zip(status.iter()) {
                     if *s != TrackStatus::Tracked {
                         continue;
                     }
-                    let previous = self.grid.node_ray(a).or_else(|| bearing(a));
+                    let previous = grid.node_ray(a).or_else(|| bearing(a));
                     if let (Some(previous), Some(current)) = (previous, bearing(b)) {
-                        self.pairs.push(BearingPair { previous, current });
+                        pairs.push(BearingPair { previous, current });
                     }
                 }
-                points_tracked = self.pairs.len();
+                points_tracked = pairs.len();
                 let context = FlowContext {
                     interval_s: t_s - previous.t_s,
                     eta_in_body: (previous.eta_in_body + eta).normalize(),
-                    gyro_in_body_radps: self.config.derotate.then_some(imu.gyro_mean_in_body_radps),
-                    inner_rad: self.config.selection.inner_rad,
-                    outer_rad: self.config.selection.outer_rad,
+                    gyro_in_body_radps: config.derotate.then_some(imu.gyro_mean_in_body_radps),
+                    inner_rad: config.selection.inner_rad,
+                    outer_rad: config.selection.outer_rad,
                 };
-                if points_tracked < self.config.min_tracked_points {
+                if points_tracked < config.min_tracked_points {
                     Err(Missing::TooFewTracks)
                 } else {
-                    estimate_w(
-                        self.config.estimator,
-                        &self.pairs,
-                        &context,
-                        &mut self.flow_scratch,
-                    )
-                    .map(|e| e.w_in_body_per_s)
-                    .ok_or(Missing::FlowUndetermined)
+                    estimate_w(config.estimator, pairs, &context, flow_scratch)
+                        .map(|e| e.w_in_body_per_s)
+                        .ok_or(Missing::FlowUndetermined)
                 }
             }
         };
-        self.current = next;
+        self.current = 1 - self.current;
         self.previous = Some(PreviousFrame {
             t_s,
             eta_in_body: eta,
