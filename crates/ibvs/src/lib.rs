@@ -30,6 +30,4 @@ pub use error::IbvsError;
 pub use law::{LandingController, LandingGains};
 pub use measurement::VisualMeasurement;
 pub use touchdown::TouchdownCut;
-pub use tracker::{
-    FeatureTracker, FrameFeatures, GRAVITY_MPS2, InertialSample, TrackedFeatures,
-};
+pub use tracker::{FeatureTracker, FrameFeatures, GRAVITY_MPS2, InertialSample, TrackedFeatures};

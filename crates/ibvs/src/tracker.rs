@@ -277,11 +277,19 @@ mod tests {
             let carried = start.propagated(&samples, to_ns).measurement();
             let truth = Flight::features(t).measurement();
             assert_eq!(carried.time_ns, to_ns);
-            assert!(relative_error(carried.centroid_q, truth.centroid_q) < 5e-4, "q at {t}");
-            assert!(relative_error(carried.flow_w_per_s, truth.flow_w_per_s) < 5e-4, "W at {t}");
+            assert!(
+                relative_error(carried.centroid_q, truth.centroid_q) < 5e-4,
+                "q at {t}"
+            );
+            assert!(
+                relative_error(carried.flow_w_per_s, truth.flow_w_per_s) < 5e-4,
+                "W at {t}"
+            );
             let (hc, ht) = (carried.height_m.unwrap(), truth.height_m.unwrap());
             assert!((hc - ht).abs() < 5e-4 * ht, "d at {t}: {hc} vs {ht}");
-            let attitude_error = carried.deck_normal_in_body.angle(&truth.deck_normal_in_body);
+            let attitude_error = carried
+                .deck_normal_in_body
+                .angle(&truth.deck_normal_in_body);
             assert!(attitude_error < 1e-6, "η at {t}");
         }
         // Holding the features instead (no compensation) is far off after 0.5 s.

@@ -138,10 +138,7 @@ impl Imu {
                 let wave = Vector3::from_fn(|i, _| {
                     (std::f64::consts::TAU * v.frequency_hz * t + VIBRATION_PHASES_RAD[i]).sin()
                 });
-                (
-                    wave * v.gyro_amplitude_radps,
-                    wave * v.accel_amplitude_mps2,
-                )
+                (wave * v.gyro_amplitude_radps, wave * v.accel_amplitude_mps2)
             }
         };
         InertialSample {
@@ -221,8 +218,14 @@ mod tests {
         let accel = std_dev(biases.iter().map(|b| b.1));
         let (gyro_expected, accel_expected) = (3.8785e-5 * 10f64.sqrt(), 6e-3 * 10f64.sqrt());
         // 400 draws: the sample σ is within ~7 % (2σ of its own spread).
-        assert!((gyro / gyro_expected - 1.0).abs() < 0.1, "{gyro} vs {gyro_expected}");
-        assert!((accel / accel_expected - 1.0).abs() < 0.1, "{accel} vs {accel_expected}");
+        assert!(
+            (gyro / gyro_expected - 1.0).abs() < 0.1,
+            "{gyro} vs {gyro_expected}"
+        );
+        assert!(
+            (accel / accel_expected - 1.0).abs() < 0.1,
+            "{accel} vs {accel_expected}"
+        );
     }
 
     #[test]

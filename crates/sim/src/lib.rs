@@ -36,14 +36,15 @@ pub use loop_config::{
 pub use measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
 pub use overrides::apply_override;
 pub use rng::{RngStream, stream_rng};
-pub use sources::{FrameRecord, PipelineTimes};
 pub use run::{
-    LandingOutcome, MissionEvents, RunResult, SimError, TouchdownReport, build_deck, run, scenario_convergence,
+    LandingOutcome, MissionEvents, RunResult, SimError, TouchdownReport, build_deck, run,
+    scenario_convergence,
 };
 pub use scenario::{
     BUILT_IN_SCENARIOS, DEFAULT_SCENARIO_TOML, DeckSpec, InitialCondition, MeasurementSpec, Rates,
     Scenario, ScenarioError, TouchdownLimits, built_in_scenario,
 };
 pub use schedule::RateSchedule;
+pub use sources::{FrameRecord, PipelineTimes};
 pub use summary::RunSummary;
 pub use telemetry::{TelemetryRecord, write_trajectory_csv};

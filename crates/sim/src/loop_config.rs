@@ -202,7 +202,14 @@ pub(crate) fn validate_measurement(
     origin: &str,
 ) -> Result<MeasurementSpec, ScenarioError> {
     let timing = || -> Result<MeasurementTiming, ScenarioError> {
-        let latency = check(origin, "measurement.latency_ms", m.latency_ms, 0.0, 2000.0, "[0, 2000] ms")?;
+        let latency = check(
+            origin,
+            "measurement.latency_ms",
+            m.latency_ms,
+            0.0,
+            2000.0,
+            "[0, 2000] ms",
+        )?;
         let jitter = check(
             origin,
             "measurement.latency_jitter_ms",
@@ -250,7 +257,12 @@ pub(crate) fn validate_measurement(
         },
         RawMeasurementSource::Sensors => {
             if !(1..=1000).contains(&m.gps_hz) {
-                return Err(invalid(origin, "measurement.gps_hz", m.gps_hz, "1 to 1000 Hz"));
+                return Err(invalid(
+                    origin,
+                    "measurement.gps_hz",
+                    m.gps_hz,
+                    "1 to 1000 Hz",
+                ));
             }
             MeasurementSpec::Sensors {
                 gps: GpsSpec {
@@ -277,10 +289,20 @@ pub(crate) fn validate_measurement(
         }
         RawMeasurementSource::Camera => {
             if !(1..=1000).contains(&m.camera_hz) {
-                return Err(invalid(origin, "measurement.camera_hz", m.camera_hz, "1 to 1000 Hz"));
+                return Err(invalid(
+                    origin,
+                    "measurement.camera_hz",
+                    m.camera_hz,
+                    "1 to 1000 Hz",
+                ));
             }
             if !(12..=5000).contains(&m.points) {
-                return Err(invalid(origin, "measurement.points", m.points, "12 to 5000"));
+                return Err(invalid(
+                    origin,
+                    "measurement.points",
+                    m.points,
+                    "12 to 5000",
+                ));
             }
             MeasurementSpec::Camera {
                 pipeline: CameraPipelineSpec {
@@ -466,12 +488,20 @@ pub struct MissionSpec {
     pub climb_speed_mps: f64,
 }
 
-pub(crate) fn validate_mission(raw: &RawMission, origin: &str) -> Result<MissionSpec, ScenarioError> {
+pub(crate) fn validate_mission(
+    raw: &RawMission,
+    origin: &str,
+) -> Result<MissionSpec, ScenarioError> {
     let mode = match raw.mode {
         RawMode::Land => MissionMode::Land,
         RawMode::HoverThenLand => {
             if !(1..=1000).contains(&raw.detect_frames) {
-                return Err(invalid(origin, "mission.detect_frames", raw.detect_frames, "1 to 1000"));
+                return Err(invalid(
+                    origin,
+                    "mission.detect_frames",
+                    raw.detect_frames,
+                    "1 to 1000",
+                ));
             }
             MissionMode::HoverThenLand {
                 detect_frames: raw.detect_frames as u32,

@@ -26,13 +26,13 @@ use crate::camera::scenario_renderer;
 use crate::imu::Imu;
 use crate::loop_config::{MissionMode, TargetLostPolicy};
 use crate::measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
+use crate::rng::{RngStream, stream_rng};
+use crate::scenario::{DeckSpec, MeasurementSpec, Scenario};
+use crate::schedule::RateSchedule;
 use crate::sources::{
     CameraSource, DelayedFeatures, FrameRecord, ImuHistory, LoopMeasurement, PipelineTimes,
     SensorSource,
 };
-use crate::rng::{RngStream, stream_rng};
-use crate::scenario::{DeckSpec, MeasurementSpec, Scenario};
-use crate::schedule::RateSchedule;
 use crate::telemetry::TelemetryRecord;
 
 /// A run could not be set up (the scenario passed validation, so this means an inconsistency
@@ -284,14 +284,16 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
             DelayedFeatures::new(timing, stream_rng(scenario.seed, RngStream::CameraLatency)),
             exact(),
         ))),
-        MeasurementSpec::Camera { pipeline, timing } => Source::Camera(Box::new(CameraSource::new(
-            scenario_renderer(scenario),
-            scenario.camera.mount,
-            &pipeline,
-            scenario.target.square_side_m,
-            DelayedFeatures::new(timing, stream_rng(scenario.seed, RngStream::CameraLatency)),
-            exact(),
-        ))),
+        MeasurementSpec::Camera { pipeline, timing } => {
+            Source::Camera(Box::new(CameraSource::new(
+                scenario_renderer(scenario),
+                scenario.camera.mount,
+                &pipeline,
+                scenario.target.square_side_m,
+                DelayedFeatures::new(timing, stream_rng(scenario.seed, RngStream::CameraLatency)),
+                exact(),
+            )))
+        }
     };
     let mut imu = Imu::new(scenario.imu, stream_rng(scenario.seed, RngStream::Imu));
     let mut imu_history = ImuHistory::default();
@@ -354,9 +356,8 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                     .world_from_body
                     .try_slerp(&state.world_from_body, 0.5, 1e-12)
                     .unwrap_or(state.world_from_body);
-                let specific_force = mid_attitude.inverse_transform_vector(
-                    &(acceleration - GRAVITY_MPS2 * Vector3::z()),
-                );
+                let specific_force = mid_attitude
+                    .inverse_transform_vector(&(acceleration - GRAVITY_MPS2 * Vector3::z()));
                 let sample = imu.sample(time_ns, step_s, &rate, &specific_force);
                 imu_history.push(sample, state.world_from_body);
             }
@@ -447,7 +448,8 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 }
                 Phase::Land => {
                     let lost = measured.is_some_and(|m| {
-                        time_ns.saturating_sub(m.centroid_measured_ns) > mission.target_lost_after_ns
+                        time_ns.saturating_sub(m.centroid_measured_ns)
+                            > mission.target_lost_after_ns
                             && m.measurement
                                 .height_m
                                 .is_none_or(|d| d > mission.commit_height_m)
@@ -625,7 +627,10 @@ fn touchdown_report(truth: &TruthSnapshot) -> TouchdownReport {
     }
 }
 
-#[allow(clippy::too_many_arguments, reason = "one record gathers the whole loop's state")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one record gathers the whole loop's state"
+)]
 fn make_record(
     truth: &TruthSnapshot,
     measured: &VisualMeasurement,

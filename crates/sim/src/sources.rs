@@ -132,7 +132,11 @@ impl DelayedFeatures {
 
     /// The measurement for the control tick at `now_ns`, once any frame has measured `q`;
     /// also the exposure time of the last frame that measured `q`.
-    fn measurement(&mut self, now_ns: u64, imu: &mut ImuHistory) -> Option<(VisualMeasurement, u64)> {
+    fn measurement(
+        &mut self,
+        now_ns: u64,
+        imu: &mut ImuHistory,
+    ) -> Option<(VisualMeasurement, u64)> {
         let state = *self.tracker.state()?;
         let carried = match self.timing.compensation {
             Compensation::None => state,
@@ -289,9 +293,9 @@ impl CameraSource {
         self.times.perception_s += rendered.elapsed().as_secs_f64();
 
         let truth_now = self.truth_source.measure(truth);
-        let true_w_mid = self
-            .previous
-            .map_or(truth_now.flow_w_per_s, |(_, w)| 0.5 * (w + truth_now.flow_w_per_s));
+        let true_w_mid = self.previous.map_or(truth_now.flow_w_per_s, |(_, w)| {
+            0.5 * (w + truth_now.flow_w_per_s)
+        });
         self.previous = Some((stamp_ns, truth_now.flow_w_per_s));
         self.frames.push(FrameRecord {
             time_s: now_ns as f64 * 1e-9,
@@ -363,7 +367,8 @@ impl SensorSource {
         if !self.schedule.poll(truth.time_ns) {
             return;
         }
-        let mut noise = || -> Vector3<f64> { Vector3::from_fn(|_, _| StandardNormal.sample(&mut self.rng)) };
+        let mut noise =
+            || -> Vector3<f64> { Vector3::from_fn(|_, _| StandardNormal.sample(&mut self.rng)) };
         let mut fix = *truth;
         fix.body.position_in_world_m += noise() * self.gps.position_noise_m;
         fix.body.velocity_in_world_mps += noise() * self.gps.velocity_noise_mps;

@@ -3,8 +3,8 @@
 use serde::Serialize;
 
 use crate::run::{LandingOutcome, MissionEvents, RunResult};
-use crate::telemetry::TelemetryRecord;
 use crate::scenario::{Scenario, TouchdownLimits};
+use crate::telemetry::TelemetryRecord;
 
 /// The fields of `summary.json` (see the README for each one's meaning).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -113,7 +113,9 @@ pub struct ErrorStats {
 }
 
 impl ErrorStats {
-    fn of(pairs: impl Iterator<Item = (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>) -> Option<Self> {
+    fn of(
+        pairs: impl Iterator<Item = (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
+    ) -> Option<Self> {
         let (mut n, mut sum2, mut max, mut peak) = (0usize, 0.0, 0.0f64, 0.0f64);
         for (measured, truth) in pairs {
             if !(measured.iter().all(|v| v.is_finite()) && truth.iter().all(|v| v.is_finite())) {

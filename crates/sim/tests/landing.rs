@@ -210,6 +210,9 @@ fn violating_the_condition_by_a_wide_margin_fails_the_landing() {
         }
         LandingOutcome::Collision | LandingOutcome::Timeout => {}
         LandingOutcome::Diverged => panic!("the simulation diverged instead of failing physically"),
+        LandingOutcome::Completed | LandingOutcome::Aborted => {
+            panic!("a landing mission with ideal measurements neither completes nor aborts")
+        }
     }
     // The same deck with gains that satisfy the condition lands softly.
     let fixed = scenario(

@@ -475,5 +475,9 @@ fn q_at_close_range_where_the_lens_bows_the_square() {
     );
     assert!(worst <= 0.005, "worst q error {worst}");
     assert!(worst_height <= 0.005, "worst height error {worst_height}");
-    assert!(seen >= 4 * heights.len() - 2, "{seen} corners of {}", 4 * heights.len());
+    assert!(
+        seen >= 4 * heights.len() - 2,
+        "{seen} corners of {}",
+        4 * heights.len()
+    );
 }

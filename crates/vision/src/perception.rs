@@ -308,7 +308,11 @@ impl Perception {
                     scratch: scratch_second,
                 } = second_half;
                 rayon::join(
-                    || track(&config.lk, before, after, first, None, tracked, status, lk_scratch),
+                    || {
+                        track(
+                            &config.lk, before, after, first, None, tracked, status, lk_scratch,
+                        )
+                    },
                     || {
                         track(
                             &config.lk,

@@ -17,8 +17,12 @@ fn lattice(x: i64, y: i64, seed: u64) -> f64 {
     (h >> 11) as f64 / (1u64 << 53) as f64
 }
 
+// `value_noise` and `fractal_noise` are the definition, point by point; the textures are baked
+// with `NoiseRow`, which the tests hold to them bit for bit.
+
 /// Value noise at `(x, y)` (lattice units), in [0, 1]. With `period` the lattice repeats every
 /// `period` cells in both directions.
+#[cfg(test)]
 pub fn value_noise(x: f64, y: f64, seed: u64, period: Option<i64>) -> f64 {
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
@@ -43,6 +47,7 @@ pub fn value_noise(x: f64, y: f64, seed: u64, period: Option<i64>) -> f64 {
 /// fine and `persistence` times as strong (0.5: the classic pink spectrum; higher keeps more
 /// fine detail); normalised to [0, 1]. With `period_m` the result tiles with that period
 /// (which must be a whole number of the coarsest cells).
+#[cfg(test)]
 pub fn fractal_noise(
     x_m: f64,
     y_m: f64,
@@ -69,9 +74,116 @@ pub fn fractal_noise(
     sum / norm
 }
 
+/// `fractal_noise` along a row of constant `x`, bit for bit, for baking textures a row at a
+/// time: each octave keeps the lattice values of the cell it is in (the interpolation along x,
+/// fixed for the row) until `y` leaves that cell, so coarse octaves hash once per cell rather than
+/// once per texel.
+#[derive(Debug, Clone)]
+pub struct NoiseRow {
+    octaves: Vec<OctaveRow>,
+    norm: f64,
+}
+
+#[derive(Debug, Clone)]
+struct OctaveRow {
+    amplitude: f64,
+    frequency: f64,
+    seed: u64,
+    period: Option<i64>,
+    xi: i64,
+    sx: f64,
+    /// The cell row `yi` the cached `top`/`bottom` belong to.
+    cell: Option<i64>,
+    top: f64,
+    bottom: f64,
+}
+
+impl NoiseRow {
+    /// The row `x = x_m` of `fractal_noise(x_m, ·, cell_m, octaves, persistence, seed, period_m)`.
+    pub fn new(
+        x_m: f64,
+        cell_m: f64,
+        octaves: u32,
+        persistence: f64,
+        seed: u64,
+        period_m: Option<f64>,
+    ) -> Self {
+        let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
+        let (mut norm, mut amplitude, mut frequency) = (0.0, 1.0, 1.0 / cell_m);
+        let mut rows = Vec::with_capacity(octaves as usize);
+        for octave in 0..octaves {
+            let x = x_m * frequency;
+            let x0 = x.floor();
+            rows.push(OctaveRow {
+                amplitude,
+                frequency,
+                seed: mix(seed.wrapping_add(u64::from(octave))),
+                period: period_m.map(|p| (p * frequency).round() as i64),
+                xi: x0 as i64,
+                sx: fade(x - x0),
+                cell: None,
+                top: 0.0,
+                bottom: 0.0,
+            });
+            norm += amplitude;
+            amplitude *= persistence;
+            frequency *= 2.0;
+        }
+        Self {
+            octaves: rows,
+            norm,
+        }
+    }
+
+    /// The noise at `(x_m, y_m)`.
+    pub fn at(&mut self, y_m: f64) -> f64 {
+        let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
+        let mut sum = 0.0;
+        for o in &mut self.octaves {
+            let y = y_m * o.frequency;
+            let y0 = y.floor();
+            let yi = y0 as i64;
+            if o.cell != Some(yi) {
+                let at = |dx: i64, dy: i64| {
+                    let (mut cx, mut cy) = (o.xi + dx, yi + dy);
+                    if let Some(p) = o.period {
+                        cx = cx.rem_euclid(p);
+                        cy = cy.rem_euclid(p);
+                    }
+                    lattice(cx, cy, o.seed)
+                };
+                o.top = at(0, 0) + o.sx * (at(1, 0) - at(0, 0));
+                o.bottom = at(0, 1) + o.sx * (at(1, 1) - at(0, 1));
+                o.cell = Some(yi);
+            }
+            let sy = fade(y - y0);
+            sum += o.amplitude * (o.top + sy * (o.bottom - o.top));
+        }
+        sum / self.norm
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn noise_rows_equal_the_fractal_noise_bit_for_bit() {
+        for (period, cell) in [(None, 0.64), (Some(20.48), 0.32)] {
+            for row in 0..20 {
+                let x = -3.0 + row as f64 * 0.137;
+                let mut noise_row = NoiseRow::new(x, cell, 8, 0.8, 5, period);
+                for column in 0..2000 {
+                    let y = -5.0 + column as f64 * 0.005;
+                    assert_eq!(
+                        noise_row.at(y).to_bits(),
+                        fractal_noise(x, y, cell, 8, 0.8, 5, period).to_bits(),
+                        "row {row}, column {column}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn noise_is_bounded_deterministic_and_seed_dependent() {

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use deckland_vision::camera::{CameraModel, CameraMount};
 use deckland_vision::target::{Paint, TargetLayout};
 
-use super::noise::fractal_noise;
+use super::noise::NoiseRow;
 use super::texture::{
     Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb, with_wide_vectors,
 };
@@ -453,13 +453,17 @@ impl Renderer {
             .for_each(|(band, pixels)| {
                 let first = band * chunks_per_band;
                 let base = first * CHUNK;
-                self.shade_chunks(view, first..(first + chunks_per_band).min(chunks), |start, colours| {
-                    let offset = 3 * (start - base);
-                    let out = pixels[offset..offset + 3 * colours.len()].chunks_exact_mut(3);
-                    for (pixel, &colour) in out.zip(colours) {
-                        pixel.copy_from_slice(&unpack_rgb(colour));
-                    }
-                });
+                self.shade_chunks(
+                    view,
+                    first..(first + chunks_per_band).min(chunks),
+                    |start, colours| {
+                        let offset = 3 * (start - base);
+                        let out = pixels[offset..offset + 3 * colours.len()].chunks_exact_mut(3);
+                        for (pixel, &colour) in out.zip(colours) {
+                            pixel.copy_from_slice(&unpack_rgb(colour));
+                        }
+                    },
+                );
             });
     }
 
@@ -579,14 +583,16 @@ fn cached_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> Arc<MipTexture
     texture
 }
 
-/// The texels of a `width` × `height` image, row-major, rows computed in parallel. Each texel
-/// depends only on its own position, so the result does not depend on the thread count.
-fn bake(width: usize, height: usize, texel: impl Fn(usize, usize) -> u32 + Sync) -> Vec<u32> {
-    (0..height)
-        .into_par_iter()
-        .flat_map_iter(|row| (0..width).map(move |column| (row, column)))
-        .map(|(row, column)| texel(row, column))
-        .collect()
+/// The texels of a `width` × `height` image, row-major, rows computed in parallel by
+/// `row(index, texels)`. Each texel depends only on its own position, so the result does not
+/// depend on the thread count.
+fn bake(width: usize, height: usize, row: impl Fn(usize, &mut [u32]) + Sync) -> Vec<u32> {
+    let mut texels = vec![0u32; width * height];
+    texels
+        .par_chunks_mut(width.max(1))
+        .enumerate()
+        .for_each(|(index, texels)| row(index, texels));
+    texels
 }
 
 /// Texel colours of the deck: the target's paint, over a painted steel deck textured with
@@ -595,36 +601,40 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
     let width = (layout.deck_size_m.y / texel_m).round().max(1.0) as usize;
     let height = (layout.deck_size_m.x / texel_m).round().max(1.0) as usize;
     let (half_x, half_y) = (0.5 * layout.deck_size_m.x, 0.5 * layout.deck_size_m.y);
-    let texels = bake(width, height, |row, column| {
+    let texels = bake(width, height, |row, texels| {
         // Texel centre, deck frame: columns run to starboard, rows run aft.
-        let y = -half_y + (column as f64 + 0.5) * texel_m;
         let x = half_x - (row as f64 + 0.5) * texel_m;
         // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that
         // optical flow has texture at every height; broad stains on top.
-        let grain = fractal_noise(x, y, 0.64, 8, 0.8, seed, None);
-        let stain = fractal_noise(x, y, 3.0, 3, 0.5, seed.wrapping_add(101), None);
-        // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
-        let mut colour = [0.0f64; 3];
-        for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-            let p = Vector2::new(x + dx * texel_m, y + dy * texel_m);
-            let c = match layout.paint_at(&p) {
-                Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
-                Paint::Black => [0.05, 0.05, 0.05],
-                Paint::White => [0.93, 0.93, 0.91],
-                Paint::Deck | Paint::OffDeck => {
-                    let shade = 0.25 + 1.1 * grain;
-                    [
-                        0.40 * shade + 0.05 * stain,
-                        0.43 * shade + 0.03 * stain,
-                        0.41 * shade,
-                    ]
+        let mut grain_row = NoiseRow::new(x, 0.64, 8, 0.8, seed, None);
+        let mut stain_row = NoiseRow::new(x, 3.0, 3, 0.5, seed.wrapping_add(101), None);
+        for (column, texel) in texels.iter_mut().enumerate() {
+            let y = -half_y + (column as f64 + 0.5) * texel_m;
+            let grain = grain_row.at(y);
+            let stain = stain_row.at(y);
+            // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
+            let mut colour = [0.0f64; 3];
+            for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+                let p = Vector2::new(x + dx * texel_m, y + dy * texel_m);
+                let c = match layout.paint_at(&p) {
+                    Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
+                    Paint::Black => [0.05, 0.05, 0.05],
+                    Paint::White => [0.93, 0.93, 0.91],
+                    Paint::Deck | Paint::OffDeck => {
+                        let shade = 0.25 + 1.1 * grain;
+                        [
+                            0.40 * shade + 0.05 * stain,
+                            0.43 * shade + 0.03 * stain,
+                            0.41 * shade,
+                        ]
+                    }
+                };
+                for (sum, value) in colour.iter_mut().zip(c) {
+                    *sum += 0.25 * value;
                 }
-            };
-            for (sum, value) in colour.iter_mut().zip(c) {
-                *sum += 0.25 * value;
             }
+            *texel = pack_rgb(colour.map(|v| v as f32));
         }
-        pack_rgb(colour.map(|v| v as f32))
     });
     MipTexture::new(width, height, texels, Addressing::Clamp)
 }
@@ -633,32 +643,20 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
 fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
     let size = 1024;
     let period = size as f64 * texel_m;
-    let texels = bake(size, size, |row, column| {
-        let (x, y) = (row as f64 * texel_m, column as f64 * texel_m);
-        let swell = fractal_noise(
-            x,
-            y,
-            period / 8.0,
-            6,
-            0.5,
-            seed.wrapping_add(7),
-            Some(period),
-        );
-        let ripple = fractal_noise(
-            x,
-            y,
-            period / 64.0,
-            3,
-            0.7,
-            seed.wrapping_add(8),
-            Some(period),
-        );
-        let v = 0.45 * swell + 0.55 * ripple;
-        pack_rgb([
-            (0.03 + 0.10 * v) as f32,
-            (0.14 + 0.22 * v) as f32,
-            (0.24 + 0.28 * v) as f32,
-        ])
+    let texels = bake(size, size, |row, texels| {
+        let x = row as f64 * texel_m;
+        let mut swell = NoiseRow::new(x, period / 8.0, 6, 0.5, seed.wrapping_add(7), Some(period));
+        let mut ripple =
+            NoiseRow::new(x, period / 64.0, 3, 0.7, seed.wrapping_add(8), Some(period));
+        for (column, texel) in texels.iter_mut().enumerate() {
+            let y = column as f64 * texel_m;
+            let v = 0.45 * swell.at(y) + 0.55 * ripple.at(y);
+            *texel = pack_rgb([
+                (0.03 + 0.10 * v) as f32,
+                (0.14 + 0.22 * v) as f32,
+                (0.24 + 0.28 * v) as f32,
+            ]);
+        }
     });
     MipTexture::new(size, size, texels, Addressing::Wrap)
 }
