@@ -92,9 +92,18 @@ impl TrackedFeatures {
 
     /// The features carried to `to_ns` (≥ `time_ns`) on the IMU samples that cover
     /// `(time_ns, to_ns]` (sorted by time; earlier ones are skipped, and the last is held to
-    /// `to_ns` if none reaches it). The acceleration term needs the height; without one `w` is
-    /// held.
-    pub fn propagated(&self, samples: &[InertialSample], to_ns: u64) -> Self {
+    /// `to_ns` if none reaches it).
+    ///
+    /// With `integrate_acceleration` the flow takes the accelerometer's term `a/d` (it needs the
+    /// height; without one it is left out). That term is the vehicle's acceleration only: over a
+    /// heaving deck, which the landing law makes the vehicle follow, it is most of the deck's
+    /// acceleration too, and leaving both out (`w` held in world axes) is the better estimate.
+    pub fn propagated(
+        &self,
+        samples: &[InertialSample],
+        to_ns: u64,
+        integrate_acceleration: bool,
+    ) -> Self {
         let mut state = *self;
         let start = samples.partition_point(|s| s.time_ns <= self.time_ns);
         let mut last = None;
@@ -103,20 +112,20 @@ impl TrackedFeatures {
                 break;
             }
             let end_ns = sample.time_ns.min(to_ns);
-            state.advance(sample, end_ns);
+            state.advance(sample, end_ns, integrate_acceleration);
             last = Some(sample);
         }
         if state.time_ns < to_ns
             && let Some(sample) = last.or(samples.last())
         {
-            state.advance(sample, to_ns);
+            state.advance(sample, to_ns, integrate_acceleration);
         }
         state.time_ns = state.time_ns.max(to_ns);
         state
     }
 
     /// One explicit step to `end_ns` with `sample`'s rate and specific force.
-    fn advance(&mut self, sample: &InertialSample, end_ns: u64) {
+    fn advance(&mut self, sample: &InertialSample, end_ns: u64, integrate_acceleration: bool) {
         if end_ns <= self.time_ns {
             return;
         }
@@ -130,6 +139,7 @@ impl TrackedFeatures {
         let mid_attitude = self.world_from_body * half_turn;
         if let Some(height) = self.height_m
             && height > 0.0
+            && integrate_acceleration
         {
             let accel = mid_attitude.transform_vector(&sample.specific_force_in_body_mps2)
                 + GRAVITY_MPS2 * e3;
@@ -137,6 +147,9 @@ impl TrackedFeatures {
             self.height_m = Some(height * (-closing * dt).exp());
         } else {
             self.flow_in_world_per_s += w * closing * dt;
+            if let Some(height) = self.height_m {
+                self.height_m = Some(height * (-closing * dt).exp());
+            }
         }
         self.centroid_in_world += (-w + self.centroid_in_world * closing) * dt;
         self.world_from_body = mid_attitude * half_turn;
@@ -149,12 +162,17 @@ impl TrackedFeatures {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureTracker {
     state: Option<TrackedFeatures>,
+    integrate_acceleration: bool,
 }
 
 impl FeatureTracker {
-    /// A tracker that has seen no frame.
-    pub fn new() -> Self {
-        Self::default()
+    /// A tracker that has seen no frame; `integrate_acceleration` as in
+    /// [`TrackedFeatures::propagated`], for the dead reckoning between frames.
+    pub fn new(integrate_acceleration: bool) -> Self {
+        Self {
+            state: None,
+            integrate_acceleration,
+        }
     }
 
     /// The features at the newest frame's exposure; `None` until a frame has measured `q`.
@@ -174,7 +192,7 @@ impl FeatureTracker {
         let carried = self
             .state
             .filter(|s| s.time_ns <= frame.time_ns)
-            .map(|s| s.propagated(samples, frame.time_ns));
+            .map(|s| s.propagated(samples, frame.time_ns, self.integrate_acceleration));
         let centroid = frame.centroid_q.map(|q| r.transform_vector(&q));
         let flow = frame.flow_w_per_s.map(|w| r.transform_vector(&w));
         self.state = match (carried, centroid) {
@@ -274,7 +292,7 @@ mod tests {
         let samples = Flight::samples(0.0, 2.0);
         for t in [0.05f64, 0.5, 2.0] {
             let to_ns = (t * 1e9).round() as u64;
-            let carried = start.propagated(&samples, to_ns).measurement();
+            let carried = start.propagated(&samples, to_ns, true).measurement();
             let truth = Flight::features(t).measurement();
             assert_eq!(carried.time_ns, to_ns);
             assert!(
@@ -292,15 +310,25 @@ mod tests {
                 .angle(&truth.deck_normal_in_body);
             assert!(attitude_error < 1e-6, "η at {t}");
         }
-        // Holding the features instead (no compensation) is far off after 0.5 s.
+        // Holding the features instead (no compensation) is far off after 0.5 s, and carrying
+        // them without the accelerometer leaves W's error at about a t / |W d|.
         let held = start.measurement();
         let truth = Flight::features(0.5).measurement();
         assert!(relative_error(held.centroid_q, truth.centroid_q) > 0.05);
+        let without = start.propagated(&samples, 500_000_000, false).measurement();
+        let w_error = relative_error(without.flow_w_per_s, truth.flow_w_per_s);
+        let expected =
+            Flight::A.norm() * 0.5 / (truth.flow_w_per_s.norm() * truth.height_m.unwrap());
+        assert!(
+            w_error > 0.3 * expected && w_error < 2.0 * expected,
+            "{w_error} vs {expected}"
+        );
+        assert!(relative_error(without.centroid_q, truth.centroid_q) < 0.02);
     }
 
     #[test]
     fn frames_replace_what_they_measure_and_the_rest_is_dead_reckoned() {
-        let mut tracker = FeatureTracker::new();
+        let mut tracker = FeatureTracker::new(true);
         let frame_at = |t: f64, q: bool, w: bool, d: bool| {
             let truth = Flight::features(t).measurement();
             FrameFeatures {

@@ -8,7 +8,7 @@
 //! latency_ms = 30.0          # exposure → measurement available (camera, sensors)
 //! latency_jitter_ms = 0.0    # plus a uniform random extra in [0, jitter]
 //! imu_time_offset_ms = 0.0   # the frames' timestamps minus the IMU clock's
-//! compensation = "imu"       # none | imu: carry the measurement to the control time
+//! compensation = "imu"       # none | gyro | imu: carry it to the control time
 //! estimator = "wls"          # wls | annulus (camera)
 //! derotation = true          # subtract the gyro's rotation from the flow (camera)
 //! points = 300               # flow points per frame (camera)
@@ -53,6 +53,7 @@ pub(crate) enum RawMeasurementSource {
 #[serde(rename_all = "kebab-case")]
 enum RawCompensation {
     None,
+    Gyro,
     Imu,
 }
 
@@ -126,7 +127,12 @@ pub struct MeasurementTiming {
 pub enum Compensation {
     /// The newest measurement is used as it was at its exposure.
     None,
-    /// The newest measurement is propagated to the control time on the IMU samples.
+    /// The newest measurement is carried to the control time with the gyro: `q` and the height
+    /// move with the flow, the flow is held in world axes (see `TrackedFeatures::propagated`).
+    Gyro,
+    /// As `Gyro`, with the accelerometer integrated into the flow too (and into the dead
+    /// reckoning between frames): the full strapdown propagation. It neglects the deck's own
+    /// acceleration.
     Imu,
 }
 
@@ -232,6 +238,7 @@ pub(crate) fn validate_measurement(
             imu_time_offset_ns: ms_to_ns(offset),
             compensation: match m.compensation {
                 RawCompensation::None => Compensation::None,
+                RawCompensation::Gyro => Compensation::Gyro,
                 RawCompensation::Imu => Compensation::Imu,
             },
         })

@@ -99,7 +99,7 @@ impl DelayedFeatures {
             timing,
             latency_rng,
             pending: VecDeque::new(),
-            tracker: FeatureTracker::new(),
+            tracker: FeatureTracker::new(timing.compensation == Compensation::Imu),
             last_available_ns: 0,
         }
     }
@@ -140,7 +140,8 @@ impl DelayedFeatures {
         let state = *self.tracker.state()?;
         let carried = match self.timing.compensation {
             Compensation::None => state,
-            Compensation::Imu => state.propagated(imu.samples(), now_ns),
+            Compensation::Gyro => state.propagated(imu.samples(), now_ns, false),
+            Compensation::Imu => state.propagated(imu.samples(), now_ns, true),
         };
         Some((carried.measurement(), state.centroid_measured_ns))
     }
