@@ -26,12 +26,14 @@
 //!
 //! [mission]
 //! mode = "land"              # land | hover-then-land | track-sinusoid
-//! detect_frames = 5          # frames with the target before the landing starts
+//! detect_frames = 5          # frames with the target before the landing starts or resumes
 //! sinusoid_amplitude_m = [1.0, 0.0]  # north, east (track-sinusoid)
 //! sinusoid_period_s = 8.0
 //! target_lost = "hold"       # hold | climb | abort
 //! target_lost_after_s = 1.0
 //! commit_height_m = 1.0      # below it the landing goes on without the target in view
+//! climb_speed_mps = 0.5      # the climb policy: this fast,
+//! climb_height_m = 2.0       # by this much (or back to the start height, if higher)
 //! ```
 
 use serde::Deserialize;
@@ -417,6 +419,7 @@ pub(crate) struct RawMission {
     target_lost_after_s: f64,
     commit_height_m: f64,
     climb_speed_mps: f64,
+    climb_height_m: f64,
 }
 
 impl Default for RawMission {
@@ -432,6 +435,8 @@ impl Default for RawMission {
             // flown on the carried features.
             commit_height_m: 1.0,
             climb_speed_mps: 0.5,
+            // Two metres more height doubles the view's width from 2 m up.
+            climb_height_m: 2.0,
         }
     }
 }
@@ -441,12 +446,9 @@ impl Default for RawMission {
 pub enum MissionMode {
     /// The landing law from the first tick (results A–C).
     Land,
-    /// Hold the start position until the target has been seen in `detect_frames` frames in a
-    /// row, then land (result E).
-    HoverThenLand {
-        /// Consecutive frames with the target.
-        detect_frames: u32,
-    },
+    /// Hold the start position until the target has been seen in
+    /// [`MissionSpec::detect_frames`] frames in a row, then land (result E).
+    HoverThenLand,
     /// Fly a horizontal sinusoid about the start position at constant height (result D): no
     /// landing; the run lasts `duration_s`.
     TrackSinusoid {
@@ -462,8 +464,8 @@ pub enum MissionMode {
 pub enum TargetLostPolicy {
     /// Hold the position where it was lost, and land again once it is back in view.
     Hold,
-    /// Climb back to the start height, holding the horizontal position, and land again once it
-    /// is back in view.
+    /// Climb by `climb_height_m` (or back to the start height, if higher) holding the horizontal
+    /// position, so that the view widens, and land again once the target is back in view.
     Climb,
     /// End the run (outcome `aborted`).
     Abort,
@@ -485,6 +487,8 @@ impl TargetLostPolicy {
 pub struct MissionSpec {
     /// What the flight does.
     pub mode: MissionMode,
+    /// Frames in a row with the target before a landing starts or resumes.
+    pub detect_frames: u32,
     /// On losing the target during the landing.
     pub target_lost: TargetLostPolicy,
     /// The target is lost when no frame has measured `q` for this long (ns).
@@ -493,6 +497,8 @@ pub struct MissionSpec {
     pub commit_height_m: f64,
     /// Climb rate of the `climb` policy (m/s).
     pub climb_speed_mps: f64,
+    /// Height the `climb` policy gains at least (m).
+    pub climb_height_m: f64,
 }
 
 pub(crate) fn validate_mission(
@@ -501,19 +507,7 @@ pub(crate) fn validate_mission(
 ) -> Result<MissionSpec, ScenarioError> {
     let mode = match raw.mode {
         RawMode::Land => MissionMode::Land,
-        RawMode::HoverThenLand => {
-            if !(1..=1000).contains(&raw.detect_frames) {
-                return Err(invalid(
-                    origin,
-                    "mission.detect_frames",
-                    raw.detect_frames,
-                    "1 to 1000",
-                ));
-            }
-            MissionMode::HoverThenLand {
-                detect_frames: raw.detect_frames as u32,
-            }
-        }
+        RawMode::HoverThenLand => MissionMode::HoverThenLand,
         RawMode::TrackSinusoid => {
             for (i, a) in raw.sinusoid_amplitude_m.iter().enumerate() {
                 check(
@@ -538,6 +532,14 @@ pub(crate) fn validate_mission(
             }
         }
     };
+    if !(1..=1000).contains(&raw.detect_frames) {
+        return Err(invalid(
+            origin,
+            "mission.detect_frames",
+            raw.detect_frames,
+            "1 to 1000",
+        ));
+    }
     let after = check(
         origin,
         "mission.target_lost_after_s",
@@ -548,6 +550,7 @@ pub(crate) fn validate_mission(
     )?;
     Ok(MissionSpec {
         mode,
+        detect_frames: raw.detect_frames as u32,
         target_lost: match raw.target_lost {
             RawTargetLost::Hold => TargetLostPolicy::Hold,
             RawTargetLost::Climb => TargetLostPolicy::Climb,
@@ -569,6 +572,14 @@ pub(crate) fn validate_mission(
             0.01,
             10.0,
             "[0.01, 10] m/s",
+        )?,
+        climb_height_m: check(
+            origin,
+            "mission.climb_height_m",
+            raw.climb_height_m,
+            0.0,
+            100.0,
+            "[0, 100] m",
         )?,
     })
 }

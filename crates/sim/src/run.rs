@@ -320,13 +320,10 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     let mission = scenario.mission;
     let mut phase = match mission.mode {
         MissionMode::Land => Phase::Land,
-        MissionMode::HoverThenLand { .. } => Phase::Hover,
+        MissionMode::HoverThenLand => Phase::Hover,
         MissionMode::TrackSinusoid { .. } => Phase::Track,
     };
-    let frames_to_land = match mission.mode {
-        MissionMode::HoverThenLand { detect_frames } => detect_frames,
-        _ => 1,
-    };
+    let frames_to_land = mission.detect_frames;
     let mut events = MissionEvents::default();
 
     let mut setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), &heading);
@@ -465,7 +462,11 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                         phase = Phase::TargetLost {
                             hold_position_in_world_m: position,
                             ceiling_down_m: match mission.target_lost {
-                                TargetLostPolicy::Climb => start_position.z.min(position.z),
+                                // Up by the climb height, or back to the start if that is higher
+                                // (NED: smaller down).
+                                TargetLostPolicy::Climb => {
+                                    start_position.z.min(position.z - mission.climb_height_m)
+                                }
                                 _ => position.z,
                             },
                         };

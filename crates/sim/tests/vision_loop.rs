@@ -1,0 +1,190 @@
+//! Issue 5: the landing with the sensors in the loop: rendered frames through the vision
+//! pipeline (and GPS-like fixes), latency, the IMU, the flight's phases and what happens when the
+//! target is lost.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail loudly on purpose"
+)]
+
+use deckland_sim::{
+    LandingOutcome, RunResult, RunSummary, Scenario, built_in_scenario, run, write_trajectory_csv,
+};
+
+fn scenario(name: &str, overrides: &[&str]) -> Scenario {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Scenario::from_toml(built_in_scenario(name).unwrap(), name, &overrides).unwrap()
+}
+
+fn summary(s: &Scenario, result: &RunResult) -> RunSummary {
+    RunSummary::new(s, result, 1.0)
+}
+
+/// The issue's acceptance: the true height stays positive until the cut, the relative vertical
+/// speed at the cut is at most 0.2 m/s and the lateral error at most 0.1 m.
+fn assert_vision_landing(name: &str) {
+    let s = scenario(name, &[]);
+    let result = run(&s).unwrap();
+    let touchdown = result.touchdown.expect("a touchdown");
+    eprintln!(
+        "{name}: cut at {:.2} s, v_z {:.3} m/s, lateral {:.3} m, min height {:.3} m",
+        touchdown.time_s,
+        touchdown.vertical_speed_mps,
+        touchdown.lateral_error_m,
+        result.min_height_before_touchdown_m
+    );
+    assert_eq!(result.outcome, LandingOutcome::Touchdown);
+    assert!(result.within_limits);
+    assert!(result.min_height_before_touchdown_m > 0.3);
+    assert!(touchdown.vertical_speed_mps.abs() <= 0.2);
+    assert!(touchdown.lateral_error_m <= 0.1);
+    // The cut came from the measured height: the true height was close to d_cut.
+    assert!(
+        (touchdown.height_m - s.d_cut_m).abs() < 0.05,
+        "{}",
+        touchdown.height_m
+    );
+    // It hovered first, then landed on the camera's q and W.
+    assert!(result.records.first().unwrap().phase == "hover");
+    assert!(result.events.landing_started_s.is_some_and(|t| t < 1.0));
+    let vision = summary(&s, &result).vision.unwrap();
+    assert!(vision.frames_with_q > vision.frames / 2);
+    assert!(vision.centroid_q.unwrap().rms_relative_to_peak < 0.005);
+    assert!(vision.flow_w_per_s.unwrap().rms < 0.01);
+}
+
+#[test]
+fn paper_vision_lands_on_images_at_30_fps_with_30_ms_latency() {
+    assert_vision_landing("paper-vision");
+}
+
+#[test]
+fn paper_vision_lands_on_the_raised_deck_too() {
+    assert_vision_landing("paper-vision-raised");
+}
+
+#[test]
+fn the_camera_loop_is_deterministic() {
+    let overrides = ["duration_s=1.5", "measurement.latency_jitter_ms=20"];
+    let a = run(&scenario("paper-vision", &overrides)).unwrap();
+    let b = run(&scenario("paper-vision", &overrides)).unwrap();
+    assert!(a.frames.len() >= 44);
+    // Bit for bit (the CSV holds every value in round-trip form; NaN ≠ NaN rules out `==`).
+    assert_eq!(csv_bytes(&a), csv_bytes(&b));
+    assert_eq!(a.frames, b.frames);
+    // Another seed draws other IMU noise and latencies: another trajectory.
+    let mut other = overrides.to_vec();
+    other.push("seed=2");
+    let c = run(&scenario("paper-vision", &other)).unwrap();
+    assert_ne!(csv_bytes(&a), csv_bytes(&c));
+}
+
+fn csv_bytes(result: &RunResult) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    write_trajectory_csv(&result.records, &mut bytes).unwrap();
+    bytes
+}
+
+#[test]
+fn derotation_removes_the_rotation_from_the_measured_flow() {
+    let s = scenario("paper-derotation", &["duration_s=8"]);
+    let result = run(&s).unwrap();
+    assert_eq!(result.outcome, LandingOutcome::Completed);
+    let vision = summary(&s, &result).vision.unwrap();
+    let with = vision.flow_w_per_s.unwrap();
+    let without = vision.flow_w_without_derotation_per_s.unwrap();
+    eprintln!(
+        "W RMS error: {:.4} 1/s with derotation ({:.2} % of peak), {:.4} 1/s without",
+        with.rms,
+        100.0 * with.rms_relative_to_peak,
+        without.rms
+    );
+    assert!(with.samples > 200);
+    assert!(with.rms_relative_to_peak < 0.05);
+    assert!(without.rms > 5.0 * with.rms);
+    // It flew the sinusoid: 1 m north and back, at 4 m.
+    let north: Vec<f64> = result.records.iter().map(|r| r.north_m).collect();
+    let span = north.iter().cloned().fold(f64::MIN, f64::max)
+        - north.iter().cloned().fold(f64::MAX, f64::min);
+    assert!((span - 2.0).abs() < 0.3, "north span {span}");
+    assert!(
+        result
+            .records
+            .iter()
+            .all(|r| (r.height_m - 4.0).abs() < 0.2)
+    );
+}
+
+#[test]
+fn paper_sensor_lands_on_gps_like_fixes() {
+    let s = scenario("paper-sensor", &[]);
+    let result = run(&s).unwrap();
+    assert!(result.landed() && result.within_limits);
+    let errors = summary(&s, &result).feature_errors.unwrap();
+    // 5 cm of GPS noise, divided by heights down to 0.4 m.
+    let q = errors.centroid_q.unwrap();
+    assert!(q.rms > 0.005 && q.rms < 0.15, "{q:?}");
+}
+
+#[test]
+fn without_the_target_in_view_the_vehicle_hovers_and_never_lands() {
+    // 12 m north of the target at 4 m: the target is far outside the view.
+    let s = scenario("paper-vision", &["duration_s=3", "initial.north_m=12"]);
+    let result = run(&s).unwrap();
+    assert_eq!(result.outcome, LandingOutcome::Timeout);
+    assert!(result.events.landing_started_s.is_none());
+    assert!(result.records.iter().all(|r| r.phase == "hover"));
+    // Hovering: it holds its start position (the deck heaves below it).
+    let last = result.records.last().unwrap();
+    assert!((last.north_m - 12.0).abs() < 0.05 && (last.down_m + 4.0).abs() < 0.05);
+}
+
+/// A deck that speeds away faster than the landing follows, so that the target leaves the view.
+fn runaway(policy: &str) -> RunResult {
+    run(&scenario(
+        "paper-centroid",
+        &[
+            "duration_s=12",
+            "deck.velocity_mps=[4.0, 0.0, 0.0]",
+            &format!("mission.target_lost={policy}"),
+            "mission.target_lost_after_s=0.5",
+        ],
+    ))
+    .unwrap()
+}
+
+#[test]
+fn losing_the_target_aborts_or_holds_as_the_scenario_says() {
+    let aborted = runaway("abort");
+    assert_eq!(aborted.outcome, LandingOutcome::Aborted);
+    assert_eq!(aborted.events.target_lost_count, 1);
+
+    let held = runaway("hold");
+    assert_eq!(held.outcome, LandingOutcome::Timeout);
+    assert!(held.events.target_lost_count >= 1);
+    assert!(held.events.target_lost_s > 1.0);
+    let first_lost = |result: &RunResult| {
+        result
+            .records
+            .iter()
+            .position(|r| r.phase == "target-lost")
+            .unwrap()
+    };
+    // Holding: two seconds after the loss it is where it was lost.
+    let k = first_lost(&held);
+    let (at_loss, later) = (&held.records[k], &held.records[k + 300]);
+    assert_eq!(later.phase, "target-lost");
+    let moved = ((later.north_m - at_loss.north_m).powi(2)
+        + (later.down_m - at_loss.down_m).powi(2))
+    .sqrt();
+    assert!(moved < 0.3, "moved {moved} m while holding");
+
+    // Climbing: 2 m up at 0.5 m/s.
+    let climbed = runaway("climb");
+    let k = first_lost(&climbed);
+    let (at_loss, later) = (&climbed.records[k], &climbed.records[k + 900]);
+    assert_eq!(later.phase, "target-lost");
+    let climb = at_loss.down_m - later.down_m;
+    assert!((climb - 2.0).abs() < 0.2, "climbed {climb} m in 6 s");
+}
