@@ -3,8 +3,7 @@
 //!
 //! ```toml
 //! [measurement]
-//! source = "camera"          # ideal | sensors | camera
-//! camera_hz = 30             # camera frame rate (camera)
+//! source = "camera"          # ideal | sensors | camera (frames at camera.rate_hz)
 //! latency_ms = 30.0          # exposure → measurement available (camera, sensors)
 //! latency_jitter_ms = 0.0    # plus a uniform random extra in [0, jitter]
 //! imu_time_offset_ms = 0.0   # the frames' timestamps minus the IMU clock's
@@ -72,7 +71,6 @@ pub(crate) struct RawMeasurement {
     pub(crate) source: RawMeasurementSource,
     pub(crate) centroid_noise_bound: f64,
     pub(crate) flow_noise_bound_per_s: f64,
-    camera_hz: i64,
     latency_ms: f64,
     latency_jitter_ms: f64,
     imu_time_offset_ms: f64,
@@ -92,8 +90,6 @@ impl Default for RawMeasurement {
             source: RawMeasurementSource::Ideal,
             centroid_noise_bound: 0.0,
             flow_noise_bound_per_s: 0.0,
-            // DESIGN.md's camera rate; the paper's Gazebo camera ran at 30 fps too.
-            camera_hz: 30,
             // About what an onboard computer takes to run the pipeline on a 640×480 frame.
             latency_ms: 30.0,
             latency_jitter_ms: 0.0,
@@ -207,6 +203,7 @@ fn ms_to_ns(ms: f64) -> i64 {
 
 pub(crate) fn validate_measurement(
     m: &RawMeasurement,
+    camera_rate_hz: f64,
     origin: &str,
 ) -> Result<MeasurementSpec, ScenarioError> {
     let timing = || -> Result<MeasurementTiming, ScenarioError> {
@@ -297,12 +294,13 @@ pub(crate) fn validate_measurement(
             }
         }
         RawMeasurementSource::Camera => {
-            if !(1..=1000).contains(&m.camera_hz) {
+            // The frames are scheduled on the integer-nanosecond clock at a whole rate.
+            if camera_rate_hz.fract() != 0.0 || camera_rate_hz < 1.0 {
                 return Err(invalid(
                     origin,
-                    "measurement.camera_hz",
-                    m.camera_hz,
-                    "1 to 1000 Hz",
+                    "camera.rate_hz",
+                    camera_rate_hz,
+                    "a whole number of Hz (at least 1) when measurement.source = \"camera\"",
                 ));
             }
             if !(12..=5000).contains(&m.points) {
@@ -315,7 +313,7 @@ pub(crate) fn validate_measurement(
             }
             MeasurementSpec::Camera {
                 pipeline: CameraPipelineSpec {
-                    camera_hz: m.camera_hz as u64,
+                    camera_hz: camera_rate_hz as u64,
                     estimator: match m.estimator {
                         RawEstimator::Wls => FlowEstimator::WeightedLeastSquares,
                         RawEstimator::Annulus => FlowEstimator::Annulus,

@@ -840,7 +840,6 @@ fn validate(
         )?,
     };
 
-    let measurement = validate_measurement(&raw.measurement, origin)?;
     let imu = validate_imu(&raw.imu, origin)?;
     let mission = validate_mission(&raw.mission, origin)?;
 
@@ -947,6 +946,7 @@ fn validate(
     }
 
     let camera = validate_camera(&raw.camera, origin, base_dir)?;
+    let measurement = validate_measurement(&raw.measurement, camera.rate_hz, origin)?;
     let render = validate_render(&raw.render, origin)?;
     // The deck texture is baked at render.deck_texel_m: bound its size (16384² texels, 1 GB).
     let texels_along = target.deck_size_m.max() / render.deck_texel_m;

@@ -481,3 +481,46 @@ fn q_at_close_range_where_the_lens_bows_the_square() {
         4 * heights.len()
     );
 }
+
+#[test]
+fn the_pipeline_gives_the_same_measurements_on_one_thread_and_on_two() {
+    // Its two stages run tasks in parallel (square ∥ pyramid, two halves of the points): the
+    // measurements must not depend on how many threads there are.
+    let renderer = renderer(Vector2::zeros());
+    let frames: Vec<RgbImage> = flight_frames(&renderer).into_iter().take(6).collect();
+    let measure = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut perception = Perception::new(
+                camera(),
+                CameraMount::default(),
+                PerceptionConfig::default(),
+            );
+            frames
+                .iter()
+                .enumerate()
+                .map(|(k, frame)| {
+                    let t = k as f64 / FPS;
+                    let imu = ImuState {
+                        world_from_body: Flight::attitude(t),
+                        gyro_mean_in_body_radps: Vector3::zeros(),
+                    };
+                    let rgb = RgbImageRef {
+                        width: 640,
+                        height: 480,
+                        pixels: frame.as_raw(),
+                    };
+                    let m = perception.process(&rgb, t, &imu).unwrap();
+                    let tracks: Vec<_> = perception.tracks().collect();
+                    (m, tracks)
+                })
+                .collect::<Vec<_>>()
+        })
+    };
+    let (one, two) = (measure(1), measure(2));
+    assert!(one.iter().skip(1).all(|(m, _)| m.w_in_body_per_s.is_ok()));
+    assert_eq!(one, two);
+}

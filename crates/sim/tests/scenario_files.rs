@@ -348,3 +348,60 @@ fn camera_and_render_limits_name_the_key_the_user_wrote() {
         -0.05
     );
 }
+
+#[test]
+fn measurement_imu_and_mission_settings_are_checked_and_named() {
+    let vision = built_in_scenario("paper-vision").unwrap();
+    for (set, key) in [
+        ("measurement.latency_ms=-5", "measurement.latency_ms"),
+        ("camera.rate_hz=29.97", "camera.rate_hz"),
+        ("measurement.points=3", "measurement.points"),
+        ("imu.gyro_noise_density=-1e-4", "imu.gyro_noise_density"),
+        ("mission.detect_frames=0", "mission.detect_frames"),
+        ("mission.climb_speed_mps=0", "mission.climb_speed_mps"),
+    ] {
+        let e = error_text(vision, &[set]);
+        assert!(e.contains(key), "{set}: {e}");
+    }
+    for (set, word) in [
+        ("measurement.compensation=\"fast\"", "compensation"),
+        ("measurement.source=\"lidar\"", "source"),
+        ("mission.target_lost=\"panic\"", "target_lost"),
+    ] {
+        let e = error_text(vision, &[set]);
+        assert!(
+            e.contains(word) && e.contains("unknown variant"),
+            "{set}: {e}"
+        );
+    }
+    let e = error_text(
+        built_in_scenario("paper-derotation").unwrap(),
+        &["mission.sinusoid_period_s=0.1"],
+    );
+    assert!(e.contains("mission.sinusoid_period_s"), "{e}");
+    // The shipped experiments read as the issue describes them.
+    let s = load(vision, &[]).unwrap();
+    let deckland_sim::MeasurementSpec::Camera { pipeline, timing } = s.measurement else {
+        panic!("paper-vision measures with the camera")
+    };
+    assert_eq!((pipeline.camera_hz, pipeline.points), (30, 300));
+    assert_eq!(timing.latency_ns, 30_000_000);
+    assert_eq!(timing.compensation, deckland_sim::Compensation::Imu);
+    assert_eq!(s.mission.mode, deckland_sim::MissionMode::HoverThenLand);
+    let raised = load(built_in_scenario("paper-vision-raised").unwrap(), &[]).unwrap();
+    let (
+        DeckSpec::VelocityProfile {
+            position_in_world_m: low,
+            ..
+        },
+        DeckSpec::VelocityProfile {
+            position_in_world_m: high,
+            ..
+        },
+    ) = (&s.deck, &raised.deck)
+    else {
+        panic!("velocity profiles expected")
+    };
+    assert_eq!(low.z - high.z, 0.1);
+    assert_eq!(s.imu, deckland_sim::ImuSpec::ADIS16448);
+}

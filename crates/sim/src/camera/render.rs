@@ -696,6 +696,19 @@ mod tests {
         renderer.render_rgb(&[view], 0, &mut portable);
         super::super::texture::PORTABLE_ONLY.set(false);
         assert!(vector.as_raw() == portable.as_raw(), "the two paths differ");
+        // Bands on rayon's threads give the same frame, on two threads and on one.
+        for threads in [2, 1] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut banded = RgbImage::new(1, 1);
+            pool.install(|| renderer.render_rgb_parallel(&view, 0, &mut banded));
+            assert!(
+                banded.as_raw() == vector.as_raw(),
+                "bands on {threads} threads differ"
+            );
+        }
         // The view was chosen to show everything: sky (pale) in the top row, the sea (dark
         // blue) above the deck, the deck (grey) at the bottom.
         let pixel = |u: u32, v: u32| vector.get_pixel(u, v).0.map(i32::from);
