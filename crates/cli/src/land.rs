@@ -164,8 +164,8 @@ fn print_summary(
 ) {
     let limits = &summary.limits;
     println!(
-        "deckland land: {} (seed {}, actuators {})",
-        scenario.name, summary.seed, summary.actuators
+        "deckland land: {} (seed {}, actuators {}, measurement {})",
+        scenario.name, summary.seed, summary.actuators, summary.measurement
     );
     match (summary.touchdown_time_s, summary.outcome) {
         (Some(t), _) => println!(
@@ -221,6 +221,51 @@ fn print_summary(
             "  <-- condition violated"
         }
     );
+    let mission = &summary.mission;
+    if let Some(t) = mission.landing_started_s {
+        println!("  landing started   at t = {t:.2} s, after the hover");
+    }
+    if mission.target_lost_count > 0 {
+        println!(
+            "  target lost       {} time(s), found again {} time(s), {:.1} s without it",
+            mission.target_lost_count, mission.reacquired_count, mission.target_lost_s
+        );
+    }
+    if let Some(errors) = &summary.feature_errors {
+        let show = |name: &str, stats: Option<deckland_sim::ErrorStats>, unit: &str| {
+            if let Some(e) = stats {
+                println!(
+                    "  {name:<17} RMS {:.4}{unit} ({:.2} % of peak), worst {:.4}{unit}",
+                    e.rms,
+                    100.0 * e.rms_relative_to_peak,
+                    e.max
+                );
+            }
+        };
+        show("q error (law)", errors.centroid_q, "");
+        show("W error (law)", errors.flow_w_per_s, " 1/s");
+        if let Some(v) = &summary.vision {
+            show("q error (frames)", v.centroid_q, "");
+            show("W error (frames)", v.flow_w_per_s, " 1/s");
+            show(
+                "W, no derotation",
+                v.flow_w_without_derotation_per_s,
+                " 1/s",
+            );
+            println!(
+                "  frames            {} ({} with q, {} with W), q seen down to {}",
+                v.frames,
+                v.frames_with_q,
+                v.frames_with_w,
+                v.lowest_q_height_m
+                    .map_or_else(|| "-".to_string(), |h| format!("{h:.2} m"))
+            );
+            println!(
+                "  wall time         rendering {:.2} s, perception {:.2} s",
+                v.render_wall_s, v.perception_wall_s
+            );
+        }
+    }
     println!(
         "  simulated         {:.1} s in {:.1} ms ({:.0}x real time)",
         summary.simulated_time_s,

@@ -58,7 +58,12 @@ fn series(
 ) -> Series {
     Series {
         label: label.to_string(),
-        points: records.iter().map(|r| (r.time_s, y(r))).collect(),
+        // Undefined values (no measurement yet, or after contact) leave a gap, not a line to NaN.
+        points: records
+            .iter()
+            .map(|r| (r.time_s, y(r)))
+            .filter(|p| p.1.is_finite())
+            .collect(),
         color,
         dashed,
     }
@@ -93,6 +98,69 @@ fn figures(scenario: &Scenario, records: &[TelemetryRecord]) -> Vec<Figure> {
     };
     let mut flow = three("W", |r| r.w_x_per_s, |r| r.w_y_per_s, |r| r.w_z_per_s);
     flow.push(constant("w_d", records, w_d, BLACK));
+    // Measured features: each axis against the truth (the paper's figures for results C–E).
+    let measured_vs_true = |name: &str,
+                            unit: &str,
+                            axes: [(fn(&TelemetryRecord) -> f64, fn(&TelemetryRecord) -> f64);
+                                3]| {
+        ["x", "y", "z"]
+            .iter()
+            .zip(axes)
+            .zip(AXIS_COLORS)
+            .map(|((axis, (measured, truth)), color)| Panel {
+                y_label: format!("{name}_{axis}{unit}"),
+                series: vec![
+                    series("measured", records, color, false, measured),
+                    series("true", records, BLACK, true, truth),
+                ],
+            })
+            .collect::<Vec<_>>()
+    };
+    let measured = !matches!(
+        scenario.measurement,
+        deckland_sim::MeasurementSpec::Ideal { .. }
+    );
+    let centroid_panels = if measured {
+        measured_vs_true(
+            "q",
+            "",
+            [
+                (|r| r.q_x, |r| r.true_q_x),
+                (|r| r.q_y, |r| r.true_q_y),
+                (|r| r.q_z, |r| r.true_q_z),
+            ],
+        )
+    } else {
+        vec![Panel {
+            y_label: "q (-)".into(),
+            series: three("q", |r| r.q_x, |r| r.q_y, |r| r.q_z),
+        }]
+    };
+    let flow_panels = if measured {
+        measured_vs_true(
+            "W",
+            " (1/s)",
+            [
+                (|r| r.w_x_per_s, |r| r.true_w_x_per_s),
+                (|r| r.w_y_per_s, |r| r.true_w_y_per_s),
+                (|r| r.w_z_per_s, |r| r.true_w_z_per_s),
+            ],
+        )
+    } else {
+        vec![Panel {
+            y_label: "W (1/s)".into(),
+            series: flow,
+        }]
+    };
+    let mut height_series = vec![
+        series("height d", records, VEHICLE, false, |r| r.height_m),
+        constant("d_cut", records, scenario.d_cut_m, BLACK),
+    ];
+    if measured {
+        height_series.push(series("measured d", records, TARGET, true, |r| {
+            r.measured_height_m
+        }));
+    }
     vec![
         Figure {
             file_stem: "position",
@@ -106,10 +174,7 @@ fn figures(scenario: &Scenario, records: &[TelemetryRecord]) -> Vec<Figure> {
         Figure {
             file_stem: "centroid_q",
             title: format!("{}: centroid feature q(t) = C/d (body axes)", scenario.name),
-            panels: vec![Panel {
-                y_label: "q (-)".into(),
-                series: three("q", |r| r.q_x, |r| r.q_y, |r| r.q_z),
-            }],
+            panels: centroid_panels,
         },
         Figure {
             file_stem: "velocity",
@@ -144,10 +209,7 @@ fn figures(scenario: &Scenario, records: &[TelemetryRecord]) -> Vec<Figure> {
                 "{}: translational optical flow W(t) = (V − V_T)/d (body axes)",
                 scenario.name
             ),
-            panels: vec![Panel {
-                y_label: "W (1/s)".into(),
-                series: flow,
-            }],
+            panels: flow_panels,
         },
         Figure {
             file_stem: "vertical",
@@ -162,10 +224,7 @@ fn figures(scenario: &Scenario, records: &[TelemetryRecord]) -> Vec<Figure> {
                 },
                 Panel {
                     y_label: "d (m)".into(),
-                    series: vec![
-                        series("height d", records, VEHICLE, false, |r| r.height_m),
-                        constant("d_cut", records, scenario.d_cut_m, BLACK),
-                    ],
+                    series: height_series,
                 },
                 vehicle_vs_target(
                     "altitude above datum",

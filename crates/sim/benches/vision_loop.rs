@@ -22,7 +22,12 @@ fn main() {
 }
 
 fn paper_vision() -> Scenario {
-    Scenario::from_toml(built_in_scenario("paper-vision").unwrap(), "paper-vision", &[]).unwrap()
+    Scenario::from_toml(
+        built_in_scenario("paper-vision").unwrap(),
+        "paper-vision",
+        &[],
+    )
+    .unwrap()
 }
 
 fn bench_on(bencher: divan::Bencher, threads: usize) {

@@ -46,5 +46,5 @@ pub use scenario::{
 };
 pub use schedule::RateSchedule;
 pub use sources::{FrameRecord, PipelineTimes};
-pub use summary::RunSummary;
+pub use summary::{ErrorStats, FeatureErrors, RunSummary, VisionSummary};
 pub use telemetry::{TelemetryRecord, write_trajectory_csv};
