@@ -206,10 +206,13 @@ fn print_summary(
         "m",
         limits.max_lateral_error_m,
     );
-    println!(
-        "  min height        {:.3} m",
-        summary.min_height_before_touchdown_m
-    );
+    // A flight without a landing phase (a tracking mission) has no height to report.
+    if summary.min_height_before_touchdown_m.is_finite() {
+        println!(
+            "  min height        {:.3} m",
+            summary.min_height_before_touchdown_m
+        );
+    }
     println!(
         "  theorem margin    {:+.3} m/s² (k3·w_d = {:.3} vs disturbance bound {:.3}){}",
         summary.theorem_margin,
