@@ -1,11 +1,14 @@
-//! The simulator around the flight stack: scenario files, the ideal measurement source, the
-//! closed-loop landing run, and its telemetry.
+//! The simulator around the flight stack: scenario files, the IMU, the measurement sources (ideal,
+//! GPS-like sensors, the camera through the vision pipeline), the closed-loop landing run with its
+//! flight phases, and its telemetry.
 //!
-//! Data flow of a run (see `ARCHITECTURE.md`): the deck motion and the quadrotor are integrated
-//! at the physics rate (1 kHz); at the outer-loop rate (150 Hz) a measurement source turns the
-//! true state into the paper's features `{q, W, η}`, the landing law turns them into an
-//! acceleration setpoint, and the autopilot into thrust and attitude references; the attitude
-//! loop and rotors run at the physics rate. One [`TelemetryRecord`] is kept per outer-loop tick.
+//! Data flow of a run (see `ARCHITECTURE.md`): the deck motion, the quadrotor and the IMU are
+//! integrated at the physics rate (1 kHz); the camera renders frames at its rate (30 fps) and the
+//! vision pipeline measures them, each result held back by the processing latency; at the
+//! outer-loop rate (150 Hz) the source gives the paper's features `{q, W, η}` (carried to the
+//! control time on the IMU), the landing law turns them into an acceleration setpoint, and the
+//! autopilot into thrust and attitude references; the attitude loop and rotors run at the physics
+//! rate. One [`TelemetryRecord`] is kept per outer-loop tick and one [`FrameRecord`] per frame.
 //!
 //! Frames: world NED, body FRD, as in the algorithm crates. Time is an integer count of
 //! nanoseconds since the start of the run, so schedules at different rates never drift.
