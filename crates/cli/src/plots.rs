@@ -42,6 +42,9 @@ struct Panel {
     series: Vec<Series>,
 }
 
+/// One column of the telemetry.
+type Column = fn(&TelemetryRecord) -> f64;
+
 /// A figure: a title and panels sharing the time axis.
 struct Figure {
     file_stem: &'static str,
@@ -99,10 +102,7 @@ fn figures(scenario: &Scenario, records: &[TelemetryRecord]) -> Vec<Figure> {
     let mut flow = three("W", |r| r.w_x_per_s, |r| r.w_y_per_s, |r| r.w_z_per_s);
     flow.push(constant("w_d", records, w_d, BLACK));
     // Measured features: each axis against the truth (the paper's figures for results C–E).
-    let measured_vs_true = |name: &str,
-                            unit: &str,
-                            axes: [(fn(&TelemetryRecord) -> f64, fn(&TelemetryRecord) -> f64);
-                                3]| {
+    let measured_vs_true = |name: &str, unit: &str, axes: [(Column, Column); 3]| {
         ["x", "y", "z"]
             .iter()
             .zip(axes)

@@ -5,7 +5,6 @@
 //! is written to a temporary file next to the destination and renamed into place only once every
 //! run has finished, so a failed sweep leaves nothing behind.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs;
 use std::io::Write as _;
@@ -34,8 +33,8 @@ Every combination is validated before the first run starts: an invalid value sto
 with an error naming the key and the value, and nothing is written.
 
 The table has one row per run in sweep order: one column per swept key (the value as given), \
-then every field of summary.json (nested ones as `limits.max_vertical_speed_mps`; empty where \
-the summary has null).
+then every other field of summary.json (nested ones as `limits.max_vertical_speed_mps`; empty \
+where the summary has null).
 
 Examples:
   deckland sweep default --set seed=1,2,3,4
@@ -339,11 +338,12 @@ fn summary_table(
         .iter()
         .map(flatten_summary)
         .collect::<anyhow::Result<Vec<_>>>()?;
-    // Columns in first-seen order over every row, in case some summary leaves a field out.
+    // Columns in first-seen order over every row, in case some summary leaves a field out. A
+    // summary field that is also a swept key (`seed`) is the same value: it is not repeated.
     let mut columns: Vec<String> = Vec::new();
     for cells in &flat_rows {
         for (name, _) in cells {
-            if !columns.contains(name) {
+            if !columns.contains(name) && !keys.contains(&name.as_str()) {
                 columns.push(name.clone());
             }
         }
@@ -474,23 +474,14 @@ fn print_report(
     eprintln!("  wrote {}", out.display());
 }
 
-/// A summary's fields as `(dotted name, cell)` in the order they are serialised: the cells come
-/// from its `serde_json::Value` (exact numbers, as in summary.json), the order from reading its
-/// JSON text back (a `Value` object sorts its keys).
+/// A summary's fields as `(dotted name, cell)` in the order they are serialised (serde_json keeps
+/// object keys in order with its `preserve_order` feature); the cells are its JSON values, exact
+/// numbers as in summary.json.
 fn flatten_summary(summary: &RunSummary) -> anyhow::Result<Vec<(String, String)>> {
     let value = serde_json::to_value(summary).context("serialising a run summary")?;
-    let mut cells = BTreeMap::new();
+    let mut cells = Vec::new();
     flatten_value(&value, "", &mut cells);
-    let text = serde_json::to_string(summary).context("serialising a run summary")?;
-    let shape: Shape = serde_json::from_str(&text).context("reading back a run summary")?;
-    let mut names = Vec::new();
-    shape.names("", &mut names);
-    let mut flat: Vec<(String, String)> = names
-        .into_iter()
-        .filter_map(|name| cells.remove(&name).map(|cell| (name, cell)))
-        .collect();
-    flat.extend(cells);
-    Ok(flat)
+    Ok(cells)
 }
 
 /// `prefix.key` (or `key` at the top).
@@ -502,9 +493,9 @@ fn join_name(prefix: &str, name: &str) -> String {
     }
 }
 
-/// Every scalar under `value` as its CSV cell, keyed by its dotted name (array elements by
-/// index); null is an empty cell.
-fn flatten_value(value: &serde_json::Value, prefix: &str, out: &mut BTreeMap<String, String>) {
+/// Every scalar under `value` as `(dotted name, CSV cell)` (array elements by index); null is
+/// an empty cell.
+fn flatten_value(value: &serde_json::Value, prefix: &str, out: &mut Vec<(String, String)>) {
     use serde_json::Value;
     let cell = match value {
         Value::Null => String::new(),
@@ -524,93 +515,7 @@ fn flatten_value(value: &serde_json::Value, prefix: &str, out: &mut BTreeMap<Str
             return;
         }
     };
-    out.insert(prefix.to_string(), cell);
-}
-
-/// The key structure of a JSON value, objects' keys in the order they were written.
-enum Shape {
-    /// A scalar or null.
-    Leaf,
-    /// An object's fields, or an array's elements keyed by index.
-    Fields(Vec<(String, Shape)>),
-}
-
-impl Shape {
-    /// Appends the dotted name of every scalar under `self`, in order.
-    fn names(self, prefix: &str, out: &mut Vec<String>) {
-        match self {
-            Shape::Leaf => out.push(prefix.to_string()),
-            Shape::Fields(fields) => {
-                for (name, field) in fields {
-                    field.names(&join_name(prefix, &name), out);
-                }
-            }
-        }
-    }
-}
-
-impl<'de> serde::Deserialize<'de> for Shape {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        deserializer.deserialize_any(ShapeVisitor)
-    }
-}
-
-struct ShapeVisitor;
-
-impl<'de> serde::de::Visitor<'de> for ShapeVisitor {
-    type Value = Shape;
-
-    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("a JSON value")
-    }
-
-    fn visit_bool<E>(self, _: bool) -> Result<Shape, E> {
-        Ok(Shape::Leaf)
-    }
-
-    fn visit_i64<E>(self, _: i64) -> Result<Shape, E> {
-        Ok(Shape::Leaf)
-    }
-
-    fn visit_u64<E>(self, _: u64) -> Result<Shape, E> {
-        Ok(Shape::Leaf)
-    }
-
-    fn visit_f64<E>(self, _: f64) -> Result<Shape, E> {
-        Ok(Shape::Leaf)
-    }
-
-    fn visit_str<E>(self, _: &str) -> Result<Shape, E> {
-        Ok(Shape::Leaf)
-    }
-
-    fn visit_unit<E>(self) -> Result<Shape, E> {
-        Ok(Shape::Leaf)
-    }
-
-    fn visit_none<E>(self) -> Result<Shape, E> {
-        Ok(Shape::Leaf)
-    }
-
-    fn visit_some<D: serde::Deserializer<'de>>(self, d: D) -> Result<Shape, D::Error> {
-        serde::Deserialize::deserialize(d)
-    }
-
-    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Shape, A::Error> {
-        let mut fields = Vec::new();
-        while let Some(element) = seq.next_element::<Shape>()? {
-            fields.push((fields.len().to_string(), element));
-        }
-        Ok(Shape::Fields(fields))
-    }
-
-    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Shape, A::Error> {
-        let mut fields = Vec::new();
-        while let Some((key, field)) = map.next_entry::<String, Shape>()? {
-            fields.push((key, field));
-        }
-        Ok(Shape::Fields(fields))
-    }
+    out.push((prefix.to_string(), cell));
 }
 
 #[cfg(test)]
@@ -631,13 +536,11 @@ mod tests {
     #[test]
     fn nested_json_flattens_in_written_order_with_dotted_names() {
         let text = r#"{"z": 1, "a": {"y": null, "b": [true, 2.5]}, "m": "x"}"#;
-        let shape: Shape = serde_json::from_str(text).unwrap();
-        let mut names = Vec::new();
-        shape.names("", &mut names);
-        assert_eq!(names, ["z", "a.y", "a.b.0", "a.b.1", "m"]);
-        let mut cells = BTreeMap::new();
+        let mut cells = Vec::new();
         flatten_value(&serde_json::from_str(text).unwrap(), "", &mut cells);
-        let cells: Vec<&str> = names.iter().map(|n| cells[n].as_str()).collect();
-        assert_eq!(cells, ["1", "", "true", "2.5", "x"]);
+        let names: Vec<&str> = cells.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["z", "a.y", "a.b.0", "a.b.1", "m"]);
+        let values: Vec<&str> = cells.iter().map(|(_, c)| c.as_str()).collect();
+        assert_eq!(values, ["1", "", "true", "2.5", "x"]);
     }
 }

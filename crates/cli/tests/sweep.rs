@@ -119,19 +119,20 @@ fn a_two_axis_sweep_gives_every_combination_in_order_with_its_own_overrides() {
         swept,
         [("1", "1.0"), ("1", "1.2"), ("2", "1.0"), ("2", "1.2")]
     );
-    // The summary's columns of each row, by name (the swept `seed` shadows nothing).
+    // The summary's own `seed` is the swept one: it is not repeated.
+    assert_eq!(header.iter().filter(|h| *h == "seed").count(), 1);
+    // Each row's cells by column name (the swept `seed` is the summary's).
     let cells: Vec<BTreeMap<&str, &str>> = rows
         .iter()
         .map(|r| {
-            header[2..]
+            header
                 .iter()
-                .zip(&r[2..])
+                .zip(r)
                 .map(|(h, c)| (h.as_str(), c.as_str()))
                 .collect()
         })
         .collect();
-    for (row, (seed, _)) in cells.iter().zip(&swept) {
-        assert_eq!(row["seed"], *seed);
+    for row in &cells {
         assert_eq!(row["landed"], "true");
         assert_eq!(row["actuators"], "ideal");
     }
@@ -168,9 +169,10 @@ fn a_two_axis_sweep_gives_every_combination_in_order_with_its_own_overrides() {
     );
     let mut expected = BTreeMap::new();
     flatten(&summary, "", &mut expected);
+    // One column per summary field, the seed among the swept ones.
     assert_eq!(
         expected.len(),
-        header.len() - 2,
+        header.len() - 1,
         "one column per summary field"
     );
     for (name, value) in &expected {

@@ -246,7 +246,7 @@ fn position_hold_command(
 
 /// The measurement pipeline a scenario uses.
 enum Source {
-    Ideal(IdealMeasurement),
+    Ideal(Box<IdealMeasurement>),
     Sensors(Box<SensorSource>),
     Camera(Box<CameraSource>),
 }
@@ -272,12 +272,12 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
         MeasurementSpec::Ideal {
             centroid_noise_bound,
             flow_noise_bound_per_s,
-        } => Source::Ideal(IdealMeasurement::new(
+        } => Source::Ideal(Box::new(IdealMeasurement::new(
             landmarks.clone(),
             centroid_noise_bound,
             flow_noise_bound_per_s,
             stream_rng(scenario.seed, RngStream::MeasurementNoise),
-        )),
+        ))),
         MeasurementSpec::Sensors { gps, timing } => Source::Sensors(Box::new(SensorSource::new(
             gps,
             stream_rng(scenario.seed, RngStream::Gps),
@@ -359,22 +359,17 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 imu_history.push(sample, state.world_from_body);
             }
             previous_state = state;
-            let due = match &source {
-                Source::Camera(_) | Source::Sensors(_) => true,
-                Source::Ideal(_) => false,
+            let truth = TruthSnapshot {
+                time_ns,
+                body: state,
+                deck: deck.state_at(time_ns as f64 / 1e9),
             };
-            if due {
-                let truth = TruthSnapshot {
-                    time_ns,
-                    body: state,
-                    deck: deck.state_at(time_ns as f64 / 1e9),
-                };
-                if truth.height_m() > 0.0 {
-                    match &mut source {
-                        Source::Camera(camera) => camera.on_physics_tick(&truth, &imu_history),
-                        Source::Sensors(sensors) => sensors.on_physics_tick(&truth, &imu_history),
-                        Source::Ideal(_) => {}
-                    }
+            // No frame or fix at or below the deck (the features divide by the height).
+            if truth.height_m() > 0.0 {
+                match &mut source {
+                    Source::Camera(camera) => camera.on_physics_tick(&truth, &imu_history),
+                    Source::Sensors(sensors) => sensors.on_physics_tick(&truth, &imu_history),
+                    Source::Ideal(_) => {}
                 }
             }
         }

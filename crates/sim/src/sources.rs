@@ -65,12 +65,10 @@ impl ImuHistory {
 
     /// The mean gyro rate over `(from_ns, to_ns]`, or the newest sample's if none lies there.
     fn mean_gyro(&self, from_ns: u64, to_ns: u64) -> Vector3<f64> {
+        let first = self.samples.partition_point(|s| s.time_ns <= from_ns);
+        let end = self.samples.partition_point(|s| s.time_ns <= to_ns);
         let (mut sum, mut count) = (Vector3::zeros(), 0usize);
-        for s in self
-            .samples
-            .iter()
-            .filter(|s| s.time_ns > from_ns && s.time_ns <= to_ns)
-        {
+        for s in self.samples.range(first..end.max(first)) {
             sum += s.gyro_in_body_radps;
             count += 1;
         }
@@ -282,9 +280,7 @@ impl CameraSource {
             pixels: self.frame.as_raw(),
         };
         let t_s = stamp_ns as f64 * 1e-9;
-        let Ok(m) = self.perception.process(&rgb, t_s, &imu_state) else {
-            return;
-        };
+        let measured = self.perception.process(&rgb, t_s, &imu_state);
         let without = self
             .without_derotation
             .as_mut()
@@ -292,6 +288,10 @@ impl CameraSource {
             .and_then(|m| m.w_in_body_per_s.ok());
         self.times.render_s += (rendered - started).as_secs_f64();
         self.times.perception_s += rendered.elapsed().as_secs_f64();
+        // The renderer and the pipeline share one camera model, so the frame always fits.
+        let Ok(m) = measured else {
+            return;
+        };
 
         let truth_now = self.truth_source.measure(truth);
         let true_w_mid = self.previous.map_or(truth_now.flow_w_per_s, |(_, w)| {

@@ -5,7 +5,8 @@
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
-    reason = "tests fail loudly on purpose"
+    clippy::print_stderr,
+    reason = "tests fail loudly on purpose and print their measured figures"
 )]
 
 use deckland_sim::{
