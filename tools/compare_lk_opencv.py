@@ -60,7 +60,8 @@ def main():
     tracks_csv = work / "tracks.csv"
     perceive = subprocess.run(
         [args.deckland, "perceive", "--frames", str(run / "frames"), "--calib", str(run / "camera.yaml"),
-         "--imu", str(run / "imu.csv"), "--out", str(work / "measurements.csv"), "--tracks", str(tracks_csv)],
+         "--imu", str(run / "imu.csv"), "--out", str(work / "measurements.csv"), "--tracks", str(tracks_csv),
+         "--threads", "1"],
         check=True, capture_output=True, text=True,
     )
     match = re.search(r"perception: ([0-9.]+) ms per frame", perceive.stderr)

@@ -96,7 +96,8 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
     prepare_output_dir(&out_dir)?;
 
     let started = Instant::now();
-    let result = run(&scenario).context("setting up the simulation")?;
+    let result =
+        crate::on_worker_pool(None, || run(&scenario))?.context("setting up the simulation")?;
     let wall_time_s = started.elapsed().as_secs_f64();
     let summary = RunSummary::new(&scenario, &result, wall_time_s);
 

@@ -129,6 +129,20 @@ fn list_scenarios(name: Option<&str>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Runs `work` on a worker of a rayon pool of `threads` (default: one per core). Parallel work
+/// started from a worker (the renderer's bands, the perception's stages) runs its first part in
+/// place; started from the main thread, every call would hand its data to another thread.
+pub fn on_worker_pool<T: Send>(
+    threads: Option<usize>,
+    work: impl FnOnce() -> T + Send,
+) -> anyhow::Result<T> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| anyhow::anyhow!("cannot start worker threads: {e}"))?;
+    Ok(pool.install(work))
+}
+
 /// Comma-separated names of the built-in scenarios.
 pub fn built_in_names() -> String {
     deckland_sim::BUILT_IN_SCENARIOS

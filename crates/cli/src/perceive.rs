@@ -59,6 +59,10 @@ pub struct PerceiveArgs {
     /// Also write every frame's tracks (t_s, previous and current pixel, status) to this CSV.
     #[arg(long, value_name = "FILE")]
     tracks: Option<PathBuf>,
+    /// Threads for the pipeline's parallel stages [default: one per core]. The measurements are
+    /// the same whatever the number.
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
 }
 
 struct FrameEntry {
@@ -270,6 +274,13 @@ fn number(v: Option<f64>) -> String {
     reason = "progress, warnings and the summary go to stderr"
 )]
 pub fn run_perceive(args: &PerceiveArgs) -> anyhow::Result<bool> {
+    if args.threads == Some(0) {
+        return Err(input_error(anyhow!("--threads must be at least 1")));
+    }
+    crate::on_worker_pool(args.threads, || perceive_recording(args))?
+}
+
+fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
     let text = fs::read_to_string(&args.calib)
         .with_context(|| format!("cannot read {}", args.calib.display()))
         .map_err(input_error)?;
@@ -445,13 +456,14 @@ pub fn run_perceive(args: &PerceiveArgs) -> anyhow::Result<bool> {
         }
     };
     eprintln!(
-        "deckland perceive: {} frames ({corrupt} corrupt), wrote {}\n  q: {}\n  W: {} (estimator {})\n  perception: {:.2} ms per frame (one thread, image decoding excluded)",
+        "deckland perceive: {} frames ({corrupt} corrupt), wrote {}\n  q: {}\n  W: {} (estimator {})\n  perception: {:.2} ms per frame ({} thread(s), image decoding excluded)",
         frames.len(),
         args.out.display(),
         summary(&missing_q),
         summary(&missing_w),
         config.estimator.name(),
-        1e3 * processing_s / processed.max(1) as f64
+        1e3 * processing_s / processed.max(1) as f64,
+        rayon::current_num_threads()
     );
     Ok(true)
 }

@@ -135,31 +135,37 @@ impl NoiseRow {
         }
     }
 
-    /// The noise at `(x_m, y_m)`.
-    pub fn at(&mut self, y_m: f64) -> f64 {
+    /// The noise at every `(x_m, ys[j])` into `out[j]`, the same bits as `fractal_noise` point by
+    /// point. Octave by octave over the whole row: the texels' sums do not wait on each other.
+    pub fn fill(&mut self, ys: &[f64], out: &mut [f64]) {
         let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
-        let mut sum = 0.0;
+        out.fill(0.0);
         for o in &mut self.octaves {
-            let y = y_m * o.frequency;
-            let y0 = y.floor();
-            let yi = y0 as i64;
-            if o.cell != Some(yi) {
-                let at = |dx: i64, dy: i64| {
-                    let (mut cx, mut cy) = (o.xi + dx, yi + dy);
-                    if let Some(p) = o.period {
-                        cx = cx.rem_euclid(p);
-                        cy = cy.rem_euclid(p);
-                    }
-                    lattice(cx, cy, o.seed)
-                };
-                o.top = at(0, 0) + o.sx * (at(1, 0) - at(0, 0));
-                o.bottom = at(0, 1) + o.sx * (at(1, 1) - at(0, 1));
-                o.cell = Some(yi);
+            for (y_m, sum) in ys.iter().zip(out.iter_mut()) {
+                let y = y_m * o.frequency;
+                let truncated = y as i64;
+                let yi = truncated - i64::from((truncated as f64) > y);
+                let y0 = yi as f64;
+                if o.cell != Some(yi) {
+                    let at = |dx: i64, dy: i64| {
+                        let (mut cx, mut cy) = (o.xi + dx, yi + dy);
+                        if let Some(p) = o.period {
+                            cx = cx.rem_euclid(p);
+                            cy = cy.rem_euclid(p);
+                        }
+                        lattice(cx, cy, o.seed)
+                    };
+                    o.top = at(0, 0) + o.sx * (at(1, 0) - at(0, 0));
+                    o.bottom = at(0, 1) + o.sx * (at(1, 1) - at(0, 1));
+                    o.cell = Some(yi);
+                }
+                let sy = fade(y - y0);
+                *sum += o.amplitude * (o.top + sy * (o.bottom - o.top));
             }
-            let sy = fade(y - y0);
-            sum += o.amplitude * (o.top + sy * (o.bottom - o.top));
         }
-        sum / self.norm
+        for sum in out.iter_mut() {
+            *sum /= self.norm;
+        }
     }
 }
 
@@ -172,14 +178,14 @@ mod tests {
         for (period, cell) in [(None, 0.64), (Some(20.48), 0.32)] {
             for row in 0..20 {
                 let x = -3.0 + row as f64 * 0.137;
-                let mut noise_row = NoiseRow::new(x, cell, 8, 0.8, 5, period);
-                for column in 0..2000 {
-                    let y = -5.0 + column as f64 * 0.005;
-                    assert_eq!(
-                        noise_row.at(y).to_bits(),
-                        fractal_noise(x, y, cell, 8, 0.8, 5, period).to_bits(),
-                        "row {row}, column {column}"
-                    );
+                let ys: Vec<f64> = (0..2000)
+                    .map(|column| -5.0 + column as f64 * 0.005)
+                    .collect();
+                let mut filled = vec![0.0; ys.len()];
+                NoiseRow::new(x, cell, 8, 0.8, 5, period).fill(&ys, &mut filled);
+                for (column, (&y, filled)) in ys.iter().zip(&filled).enumerate() {
+                    let exact = fractal_noise(x, y, cell, 8, 0.8, 5, period).to_bits();
+                    assert_eq!(filled.to_bits(), exact, "row {row}, column {column}");
                 }
             }
         }

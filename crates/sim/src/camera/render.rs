@@ -606,12 +606,14 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
         let x = half_x - (row as f64 + 0.5) * texel_m;
         // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that
         // optical flow has texture at every height; broad stains on top.
-        let mut grain_row = NoiseRow::new(x, 0.64, 8, 0.8, seed, None);
-        let mut stain_row = NoiseRow::new(x, 3.0, 3, 0.5, seed.wrapping_add(101), None);
-        for (column, texel) in texels.iter_mut().enumerate() {
-            let y = -half_y + (column as f64 + 0.5) * texel_m;
-            let grain = grain_row.at(y);
-            let stain = stain_row.at(y);
+        let ys: Vec<f64> = (0..texels.len())
+            .map(|column| -half_y + (column as f64 + 0.5) * texel_m)
+            .collect();
+        let (mut grains, mut stains) = (vec![0.0; ys.len()], vec![0.0; ys.len()]);
+        NoiseRow::new(x, 0.64, 8, 0.8, seed, None).fill(&ys, &mut grains);
+        NoiseRow::new(x, 3.0, 3, 0.5, seed.wrapping_add(101), None).fill(&ys, &mut stains);
+        for (((texel, &y), &grain), &stain) in texels.iter_mut().zip(&ys).zip(&grains).zip(&stains)
+        {
             // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
             let mut colour = [0.0f64; 3];
             for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
@@ -645,12 +647,16 @@ fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
     let period = size as f64 * texel_m;
     let texels = bake(size, size, |row, texels| {
         let x = row as f64 * texel_m;
-        let mut swell = NoiseRow::new(x, period / 8.0, 6, 0.5, seed.wrapping_add(7), Some(period));
-        let mut ripple =
-            NoiseRow::new(x, period / 64.0, 3, 0.7, seed.wrapping_add(8), Some(period));
-        for (column, texel) in texels.iter_mut().enumerate() {
-            let y = column as f64 * texel_m;
-            let v = 0.45 * swell.at(y) + 0.55 * ripple.at(y);
+        let ys: Vec<f64> = (0..texels.len())
+            .map(|column| column as f64 * texel_m)
+            .collect();
+        let (mut swells, mut ripples) = (vec![0.0; ys.len()], vec![0.0; ys.len()]);
+        NoiseRow::new(x, period / 8.0, 6, 0.5, seed.wrapping_add(7), Some(period))
+            .fill(&ys, &mut swells);
+        NoiseRow::new(x, period / 64.0, 3, 0.7, seed.wrapping_add(8), Some(period))
+            .fill(&ys, &mut ripples);
+        for ((texel, &swell), &ripple) in texels.iter_mut().zip(&swells).zip(&ripples) {
+            let v = 0.45 * swell + 0.55 * ripple;
             *texel = pack_rgb([
                 (0.03 + 0.10 * v) as f32,
                 (0.14 + 0.22 * v) as f32,
