@@ -11,6 +11,7 @@
 //! estimator = "wls"          # wls | annulus (camera)
 //! derotation = true          # subtract the gyro's rotation from the flow (camera)
 //! points = 300               # flow points per frame (camera)
+//! pyramid_levels = 2         # Lucas–Kanade pyramid levels (camera)
 //! compare_without_derotation = false  # also measure W without derotation, for the summary
 //! gps_hz = 10                # GPS fix rate (sensors)
 //! gps_position_noise_m = 0.05
@@ -78,6 +79,7 @@ pub(crate) struct RawMeasurement {
     estimator: RawEstimator,
     derotation: bool,
     points: i64,
+    pyramid_levels: i64,
     compare_without_derotation: bool,
     gps_hz: i64,
     gps_position_noise_m: f64,
@@ -98,6 +100,9 @@ impl Default for RawMeasurement {
             estimator: RawEstimator::Wls,
             derotation: true,
             points: 300,
+            // Two levels (OpenCV's maxLevel 1) follow about 20 px per frame: at 30 fps, a turn at
+            // 1.8 rad/s with the default camera, or 4 m/s at 4 m. Three cost ~8 % more time.
+            pyramid_levels: 2,
             compare_without_derotation: false,
             gps_hz: 10,
             // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.
@@ -145,6 +150,8 @@ pub struct CameraPipelineSpec {
     pub derotation: bool,
     /// Flow points per frame.
     pub points: usize,
+    /// Pyramid levels of the Lucas–Kanade tracker (1 = the full image only).
+    pub pyramid_levels: usize,
     /// Also measure `W` without derotation (reported in the summary only).
     pub compare_without_derotation: bool,
 }
@@ -303,6 +310,14 @@ pub(crate) fn validate_measurement(
                     "a whole number of Hz (at least 1) when measurement.source = \"camera\"",
                 ));
             }
+            if !(1..=6).contains(&m.pyramid_levels) {
+                return Err(invalid(
+                    origin,
+                    "measurement.pyramid_levels",
+                    m.pyramid_levels,
+                    "1 to 6",
+                ));
+            }
             if !(12..=5000).contains(&m.points) {
                 return Err(invalid(
                     origin,
@@ -320,6 +335,7 @@ pub(crate) fn validate_measurement(
                     },
                     derotation: m.derotation,
                     points: m.points as usize,
+                    pyramid_levels: m.pyramid_levels as usize,
                     compare_without_derotation: m.compare_without_derotation,
                 },
                 timing: timing()?,

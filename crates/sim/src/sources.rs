@@ -220,6 +220,7 @@ impl CameraSource {
             ..PerceptionConfig::default()
         };
         config.selection.count = pipeline.points;
+        config.lk.levels = pipeline.pyramid_levels;
         let camera = *renderer.model();
         let without_derotation = pipeline.compare_without_derotation.then(|| {
             Perception::new(

@@ -356,6 +356,7 @@ fn measurement_imu_and_mission_settings_are_checked_and_named() {
         ("measurement.latency_ms=-5", "measurement.latency_ms"),
         ("camera.rate_hz=29.97", "camera.rate_hz"),
         ("measurement.points=3", "measurement.points"),
+        ("measurement.pyramid_levels=0", "measurement.pyramid_levels"),
         ("imu.gyro_noise_density=-1e-4", "imu.gyro_noise_density"),
         ("mission.detect_frames=0", "mission.detect_frames"),
         ("mission.climb_speed_mps=0", "mission.climb_speed_mps"),

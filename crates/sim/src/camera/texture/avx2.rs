@@ -17,6 +17,7 @@ use std::arch::x86_64::{
     _mm256_min_ps, _mm256_mul_ps, _mm256_mullo_epi16, _mm256_mullo_epi32, _mm256_or_si256,
     _mm256_set1_epi32, _mm256_set1_ps, _mm256_slli_epi32, _mm256_srai_epi32, _mm256_srav_epi32,
     _mm256_srli_epi16, _mm256_srli_epi32, _mm256_srlv_epi32, _mm256_storeu_si256, _mm256_sub_epi32,
+    _mm256_testz_si256,
 };
 
 use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
@@ -216,6 +217,11 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             _mm256_set1_epi32(t.offset[t.top_level]),
         );
         let finer = self.bilinear(level, (width, height, offset), x, y);
+        // Magnified texture (close to the deck) or the top level: every blend is 0, and the
+        // lerp would return `finer` exactly; skip the coarser level's gathers.
+        if _mm256_testz_si256(blend, blend) != 0 {
+            return finer;
+        }
         let coarser = self.bilinear(
             coarser_level,
             (
