@@ -11,7 +11,7 @@
 //! estimator = "wls"          # wls | annulus (camera)
 //! derotation = true          # subtract the gyro's rotation from the flow (camera)
 //! points = 300               # flow points per frame (camera)
-//! pyramid_levels = 2         # Lucas–Kanade pyramid levels (camera)
+//! pyramid_levels = 3         # Lucas–Kanade pyramid levels (camera)
 //! compare_without_derotation = false  # also measure W without derotation, for the summary
 //! gps_hz = 10                # GPS fix rate (sensors)
 //! gps_position_noise_m = 0.05
@@ -100,9 +100,10 @@ impl Default for RawMeasurement {
             estimator: RawEstimator::Wls,
             derotation: true,
             points: 300,
-            // Two levels (OpenCV's maxLevel 1) follow about 20 px per frame: at 30 fps, a turn at
-            // 1.8 rad/s with the default camera, or 4 m/s at 4 m. Three cost ~8 % more time.
-            pyramid_levels: 2,
+            // OpenCV's maxLevel 2, as `perceive`. Two levels are ~8 % faster and follow steady
+            // motion, but lose points in the jolt of a manoeuvre's start (paper-derotation's
+            // first frames give W off by 2 1/s with two).
+            pyramid_levels: 3,
             compare_without_derotation: false,
             gps_hz: 10,
             // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.

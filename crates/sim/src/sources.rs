@@ -254,6 +254,11 @@ impl CameraSource {
         if !self.schedule.poll(now_ns) {
             return;
         }
+        // A camera clock behind the IMU's starts once its timestamps reach the run's start.
+        let Some(stamp_ns) = now_ns.checked_add_signed(self.delayed.timing.imu_time_offset_ns)
+        else {
+            return;
+        };
         let view = CameraView {
             world_from_body: truth.body.world_from_body,
             body_position_in_world_m: truth.body.position_in_world_m,
@@ -269,7 +274,6 @@ impl CameraSource {
 
         // What the flight computer knows: the frame's timestamp on its own clock, the attitude
         // estimate and the gyro over the interval, both on the IMU's clock.
-        let stamp_ns = now_ns.saturating_add_signed(self.delayed.timing.imu_time_offset_ns);
         let previous_stamp_ns = self.previous.map(|(t, _)| t);
         let imu_state = ImuState {
             world_from_body: imu.attitude_at(stamp_ns),

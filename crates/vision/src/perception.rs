@@ -353,6 +353,9 @@ impl Perception {
                 };
                 if points_tracked < config.min_tracked_points {
                     Err(Missing::TooFewTracks)
+                } else if !(context.interval_s > 0.0) {
+                    // Frames at the same time (or out of order) give no rate.
+                    Err(Missing::FlowUndetermined)
                 } else {
                     estimate_w(config.estimator, pairs, &context, flow_scratch)
                         .map(|e| e.w_in_body_per_s)
