@@ -189,3 +189,32 @@ fn losing_the_target_aborts_or_holds_as_the_scenario_says() {
     let climb = at_loss.down_m - later.down_m;
     assert!((climb - 2.0).abs() < 0.2, "climbed {climb} m in 6 s");
 }
+
+#[test]
+fn an_imu_camera_time_offset_corrupts_the_derotation() {
+    // The frames' timestamps 30 ms off the IMU's clock, either way: the gyro is averaged over
+    // the wrong interval and the rotation leaks into W.
+    let w_rms = |offset_ms: f64| {
+        let s = scenario(
+            "paper-derotation",
+            &[
+                "duration_s=4",
+                "measurement.compare_without_derotation=false",
+                &format!("measurement.imu_time_offset_ms={offset_ms}"),
+            ],
+        );
+        let result = run(&s).unwrap();
+        summary(&s, &result)
+            .vision
+            .unwrap()
+            .flow_w_per_s
+            .unwrap()
+            .rms
+    };
+    let aligned = w_rms(0.0);
+    let (late, early) = (w_rms(30.0), w_rms(-30.0));
+    eprintln!("W RMS error: {aligned:.4} aligned, {late:.4} at +30 ms, {early:.4} at −30 ms");
+    assert!(aligned < 0.01);
+    assert!(late > 5.0 * aligned && early > 5.0 * aligned);
+    assert!(late.is_finite() && early.is_finite());
+}
