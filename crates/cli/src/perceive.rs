@@ -269,10 +269,7 @@ fn number(v: Option<f64>) -> String {
     v.map_or_else(|| "NaN".to_string(), |v| format!("{v:?}"))
 }
 
-#[allow(
-    clippy::print_stderr,
-    reason = "progress, warnings and the summary go to stderr"
-)]
+/// `deckland perceive`, on a worker of a pool of `--threads`.
 pub fn run_perceive(args: &PerceiveArgs) -> anyhow::Result<bool> {
     if args.threads == Some(0) {
         return Err(input_error(anyhow!("--threads must be at least 1")));
@@ -280,6 +277,10 @@ pub fn run_perceive(args: &PerceiveArgs) -> anyhow::Result<bool> {
     crate::on_worker_pool(args.threads, || perceive_recording(args))?
 }
 
+#[allow(
+    clippy::print_stderr,
+    reason = "progress, warnings and the summary go to stderr"
+)]
 fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
     let text = fs::read_to_string(&args.calib)
         .with_context(|| format!("cannot read {}", args.calib.display()))

@@ -128,20 +128,20 @@ impl DelayedFeatures {
         }
     }
 
-    /// The measurement for the control tick at `now_ns`, once any frame has measured `q`;
-    /// also the exposure time of the last frame that measured `q`.
-    fn measurement(
-        &mut self,
-        now_ns: u64,
-        imu: &mut ImuHistory,
-    ) -> Option<(VisualMeasurement, u64)> {
+    /// The measurement for the control tick at `now_ns` from the frames that have arrived by
+    /// then, once any has measured `q`.
+    fn measure(&mut self, now_ns: u64, imu: &mut ImuHistory) -> Option<LoopMeasurement> {
+        self.deliver(now_ns, imu);
         let state = *self.tracker.state()?;
         let carried = match self.timing.compensation {
             Compensation::None => state,
             Compensation::Gyro => state.propagated(imu.samples(), now_ns, false),
             Compensation::Imu => state.propagated(imu.samples(), now_ns, true),
         };
-        Some((carried.measurement(), state.centroid_measured_ns))
+        Some(LoopMeasurement {
+            measurement: carried.measurement(),
+            centroid_measured_ns: state.centroid_measured_ns,
+        })
     }
 }
 
@@ -333,13 +333,7 @@ impl CameraSource {
     }
 
     pub(crate) fn measure(&mut self, now_ns: u64, imu: &mut ImuHistory) -> Option<LoopMeasurement> {
-        self.delayed.deliver(now_ns, imu);
-        self.delayed
-            .measurement(now_ns, imu)
-            .map(|(measurement, centroid_measured_ns)| LoopMeasurement {
-                measurement,
-                centroid_measured_ns,
-            })
+        self.delayed.measure(now_ns, imu)
     }
 }
 
@@ -400,12 +394,6 @@ impl SensorSource {
     }
 
     pub(crate) fn measure(&mut self, now_ns: u64, imu: &mut ImuHistory) -> Option<LoopMeasurement> {
-        self.delayed.deliver(now_ns, imu);
-        self.delayed
-            .measurement(now_ns, imu)
-            .map(|(measurement, centroid_measured_ns)| LoopMeasurement {
-                measurement,
-                centroid_measured_ns,
-            })
+        self.delayed.measure(now_ns, imu)
     }
 }

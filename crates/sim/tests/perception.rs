@@ -17,7 +17,7 @@ use deckland_vision::features::{AnnulusGrid, SelectionParams, SelectionScratch, 
 use deckland_vision::flow::FlowEstimator;
 use deckland_vision::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
 use deckland_vision::lk::{LkParams, LkScratch, TrackStatus, track};
-use deckland_vision::perception::{ImuState, Perception, PerceptionConfig};
+use deckland_vision::perception::{FrameMeasurement, ImuState, Perception, PerceptionConfig};
 use deckland_vision::pyramid::Pyramid;
 use deckland_vision::target::TargetLayout;
 use image::RgbImage;
@@ -87,6 +87,26 @@ fn level_view(position: Vector3<f64>, world_from_body: UnitQuaternion<f64>) -> C
         world_from_deck: deckland_vessel::level_deck(0.3),
         time_s: 0.0,
     }
+}
+
+/// One 640×480 frame through the pipeline, with the IMU's attitude and mean gyro.
+fn process(
+    perception: &mut Perception,
+    frame: &RgbImage,
+    t: f64,
+    world_from_body: UnitQuaternion<f64>,
+    gyro_mean_in_body_radps: Vector3<f64>,
+) -> FrameMeasurement {
+    let imu = ImuState {
+        world_from_body,
+        gyro_mean_in_body_radps,
+    };
+    let rgb = RgbImageRef {
+        width: 640,
+        height: 480,
+        pixels: frame.as_raw(),
+    };
+    perception.process(&rgb, t, &imu).unwrap()
 }
 
 #[test]
@@ -237,16 +257,13 @@ fn w_error(frames: &[RgbImage], estimator: FlowEstimator, derotate: bool) -> (f6
     let (mut sum, mut count, mut peak) = (0.0, 0, 0.0f64);
     for (k, frame) in frames.iter().enumerate() {
         let t = k as f64 / FPS;
-        let imu = ImuState {
-            world_from_body: Flight::attitude(t),
-            gyro_mean_in_body_radps: Flight::mean_gyro((t - 1.0 / FPS).max(0.0), t.max(1e-9)),
-        };
-        let rgb = RgbImageRef {
-            width: 640,
-            height: 480,
-            pixels: frame.as_raw(),
-        };
-        let m = perception.process(&rgb, t, &imu).unwrap();
+        let m = process(
+            &mut perception,
+            frame,
+            t,
+            Flight::attitude(t),
+            Flight::mean_gyro((t - 1.0 / FPS).max(0.0), t.max(1e-9)),
+        );
         if k == 0 {
             assert!(m.w_in_body_per_s.is_err());
             continue;
@@ -312,16 +329,13 @@ fn q_from_the_red_square_is_within_half_a_percent() {
         let t = k as f64 / FPS;
         let view = Flight::view(t);
         renderer.render_rgb(&[view], k as u64, &mut frame);
-        let imu = ImuState {
-            world_from_body: Flight::attitude(t),
-            gyro_mean_in_body_radps: Vector3::zeros(),
-        };
-        let rgb = RgbImageRef {
-            width: 640,
-            height: 480,
-            pixels: frame.as_raw(),
-        };
-        let m = perception.process(&rgb, t, &imu).unwrap();
+        let m = process(
+            &mut perception,
+            &frame,
+            t,
+            Flight::attitude(t),
+            Vector3::zeros(),
+        );
         let truth_px = frame_truth(
             &model,
             &CameraMount::default(),
@@ -368,16 +382,13 @@ fn a_square_cut_by_the_border_gives_no_false_corner() {
         let attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3);
         let view = level_view(Vector3::new(0.5 * offset, offset, -2.0), attitude);
         renderer.render_rgb(&[view], k, &mut frame);
-        let imu = ImuState {
-            world_from_body: attitude,
-            gyro_mean_in_body_radps: Vector3::zeros(),
-        };
-        let rgb = RgbImageRef {
-            width: 640,
-            height: 480,
-            pixels: frame.as_raw(),
-        };
-        let m = perception.process(&rgb, k as f64 / FPS, &imu).unwrap();
+        let m = process(
+            &mut perception,
+            &frame,
+            k as f64 / FPS,
+            attitude,
+            Vector3::zeros(),
+        );
         let truth = frame_truth(&model, &mount, &TargetLayout::paper_default(), &view);
         let inside: Vec<Point2<f64>> = truth
             .landmarks_px
@@ -433,16 +444,13 @@ fn q_at_close_range_where_the_lens_bows_the_square() {
         let position = Vector3::new(0.02 + 0.04 * reach, -0.02 - 0.06 * reach, -height);
         let view = level_view(position, attitude);
         renderer.render_rgb(&[view], k as u64, &mut frame);
-        let imu = ImuState {
-            world_from_body: attitude,
-            gyro_mean_in_body_radps: Vector3::zeros(),
-        };
-        let rgb = RgbImageRef {
-            width: 640,
-            height: 480,
-            pixels: frame.as_raw(),
-        };
-        let m = perception.process(&rgb, k as f64, &imu).unwrap();
+        let m = process(
+            &mut perception,
+            &frame,
+            k as f64,
+            attitude,
+            Vector3::zeros(),
+        );
         let truth = frame_truth(
             &model,
             &CameraMount::default(),
@@ -504,16 +512,13 @@ fn the_pipeline_gives_the_same_measurements_on_one_thread_and_on_two() {
                 .enumerate()
                 .map(|(k, frame)| {
                     let t = k as f64 / FPS;
-                    let imu = ImuState {
-                        world_from_body: Flight::attitude(t),
-                        gyro_mean_in_body_radps: Vector3::zeros(),
-                    };
-                    let rgb = RgbImageRef {
-                        width: 640,
-                        height: 480,
-                        pixels: frame.as_raw(),
-                    };
-                    let m = perception.process(&rgb, t, &imu).unwrap();
+                    let m = process(
+                        &mut perception,
+                        frame,
+                        t,
+                        Flight::attitude(t),
+                        Vector3::zeros(),
+                    );
                     let tracks: Vec<_> = perception.tracks().collect();
                     (m, tracks)
                 })

@@ -353,7 +353,7 @@ impl Perception {
                 };
                 if points_tracked < config.min_tracked_points {
                     Err(Missing::TooFewTracks)
-                } else if !(context.interval_s > 0.0) {
+                } else if context.interval_s.is_nan() || context.interval_s <= 0.0 {
                     // Frames at the same time (or out of order) give no rate.
                     Err(Missing::FlowUndetermined)
                 } else {
