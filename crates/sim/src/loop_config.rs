@@ -16,6 +16,8 @@
 //! gps_hz = 10                # GPS fix rate (sensors)
 //! gps_position_noise_m = 0.05
 //! gps_velocity_noise_mps = 0.05
+//! range_sensor = false       # a downward rangefinder gives the touchdown cut its height
+//! range_noise_m = 0.01       # (camera, sensors)
 //!
 //! [imu]                      # ADIS16448-class defaults
 //! gyro_noise_density = 3.4e-4        # rad/s/√Hz
@@ -84,6 +86,8 @@ pub(crate) struct RawMeasurement {
     gps_hz: i64,
     gps_position_noise_m: f64,
     gps_velocity_noise_mps: f64,
+    range_sensor: bool,
+    range_noise_m: f64,
 }
 
 impl Default for RawMeasurement {
@@ -109,6 +113,9 @@ impl Default for RawMeasurement {
             // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.
             gps_position_noise_m: 0.05,
             gps_velocity_noise_mps: 0.05,
+            range_sensor: false,
+            // A small lidar rangefinder's centimetre.
+            range_noise_m: 0.01,
         }
     }
 }
@@ -124,6 +131,9 @@ pub struct MeasurementTiming {
     pub imu_time_offset_ns: i64,
     /// Whether the measurement is carried forward to the control time with the IMU.
     pub compensation: Compensation,
+    /// A downward rangefinder's noise (m, standard deviation), when the vehicle has one: it
+    /// gives the height for the touchdown cut, read at each outer-loop tick.
+    pub range_noise_m: Option<f64>,
 }
 
 /// Latency compensation.
@@ -239,7 +249,16 @@ pub(crate) fn validate_measurement(
             500.0,
             "[−500, 500] ms",
         )?;
+        let range_noise = check(
+            origin,
+            "measurement.range_noise_m",
+            m.range_noise_m,
+            0.0,
+            10.0,
+            "[0, 10] m",
+        )?;
         Ok(MeasurementTiming {
+            range_noise_m: m.range_sensor.then_some(range_noise),
             latency_ns: ms_to_ns(latency) as u64,
             latency_jitter_ns: ms_to_ns(jitter) as u64,
             imu_time_offset_ns: ms_to_ns(offset),

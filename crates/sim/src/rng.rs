@@ -17,6 +17,8 @@ pub enum RngStream {
     CameraLatency = 4,
     /// GPS-like position and velocity noise.
     Gps = 5,
+    /// The rangefinder's noise.
+    Range = 6,
 }
 
 /// The generator for `stream` under `seed`: the ChaCha key is the seed and the stream id.

@@ -11,6 +11,7 @@
 //! landing gear is not simulated.
 
 use nalgebra::{UnitQuaternion, Vector3};
+use rand_distr::{Distribution, StandardNormal};
 
 use deckland_ibvs::{
     ConvergenceCheck, DisturbanceBound, GRAVITY_MPS2, LandingController, TouchdownCut,
@@ -296,6 +297,13 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
         }
     };
     let mut imu = Imu::new(scenario.imu, stream_rng(scenario.seed, RngStream::Imu));
+    let range_noise_m = match scenario.measurement {
+        MeasurementSpec::Ideal { .. } => None,
+        MeasurementSpec::Sensors { timing, .. } | MeasurementSpec::Camera { timing, .. } => {
+            timing.range_noise_m
+        }
+    };
+    let mut range_rng = stream_rng(scenario.seed, RngStream::Range);
     let mut imu_history = ImuHistory::default();
 
     let initial = &scenario.initial;
@@ -477,11 +485,16 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 events.target_lost_s += 1.0 / scenario.rates.control_hz as f64;
             }
 
-            // The touchdown cut, on the measured height.
-            if phase == Phase::Land
-                && let Some(m) = measured
-                && cut.update(m.measurement.height_m)
-            {
+            // The touchdown cut, on the measured height (the rangefinder's, if there is one).
+            let cut_height = match (range_noise_m, measured) {
+                (Some(sigma), Some(_)) => {
+                    let noise: f64 = StandardNormal.sample(&mut range_rng);
+                    Some(height + sigma * noise)
+                }
+                (None, Some(m)) => m.measurement.height_m,
+                (_, None) => None,
+            };
+            if phase == Phase::Land && measured.is_some() && cut.update(cut_height) {
                 outcome = LandingOutcome::Touchdown;
                 touchdown = Some(touchdown_report(&truth));
                 let off = AttitudeThrustSetpoint {

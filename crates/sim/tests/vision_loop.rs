@@ -218,3 +218,25 @@ fn an_imu_camera_time_offset_corrupts_the_derotation() {
     assert!(late > 5.0 * aligned && early > 5.0 * aligned);
     assert!(late.is_finite() && early.is_finite());
 }
+
+#[test]
+fn a_declared_rangefinder_gives_the_cut_its_height() {
+    // On GPS-like fixes the cut comes at a noisy height; a 1 cm rangefinder cuts within a few
+    // centimetres of d_cut (a little early: the cut latches on the first reading at d_cut).
+    let on_gps = run(&scenario("paper-sensor", &[])).unwrap();
+    let on_range = run(&scenario(
+        "paper-sensor",
+        &[
+            "measurement.range_sensor=true",
+            "measurement.range_noise_m=0.01",
+        ],
+    ))
+    .unwrap();
+    let (gps, range) = (
+        on_gps.touchdown.unwrap().height_m,
+        on_range.touchdown.unwrap().height_m,
+    );
+    eprintln!("true height at the cut: {gps:.3} m on GPS, {range:.3} m on the rangefinder");
+    assert!((0.4..0.45).contains(&range), "{range}");
+    assert!((gps - 0.4).abs() > (range - 0.4).abs());
+}
