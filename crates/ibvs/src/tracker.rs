@@ -3,7 +3,7 @@
 //!
 //! A camera measures `q`, `W` (and the height `d`, from the target's known size) at each frame's
 //! exposure time, late by the processing latency, and `q` not at all when the target leaves the
-//! view (below about 0.7 m a 1 m target no longer fits a 90° camera). The tracker holds the
+//! view (below about 0.65 m a 1 m target no longer fits a 90° camera). The tracker holds the
 //! features in world-aligned form, `c = R q` and `w = R W` (`R` = world from body, NED), which for
 //! a level deck obey
 //!
@@ -12,7 +12,7 @@
 //! ```
 //!
 //! with `a` the vehicle's acceleration relative to the deck. The deck's own acceleration is not
-//! observable here and is taken as zero (its effect over a 30 ms latency is below 1 mm/s); the
+//! observable here and is taken as zero (a heave of 0.1 m/s² over a 30 ms latency is 3 mm/s); the
 //! vehicle's comes from the accelerometer's specific force `f`: `a = R f + g e3`. The attitude is
 //! carried with the gyro. Over each interval the tracker integrates these on the IMU samples:
 //!
@@ -180,18 +180,22 @@ impl FeatureTracker {
         self.state.as_ref()
     }
 
-    /// Forgets everything (after the target was lost for good).
+    /// Forgets everything: the next frame that measures `q` starts afresh.
     pub fn reset(&mut self) {
         self.state = None;
     }
 
     /// Takes in a frame; `samples` must cover the interval since the previous frame's exposure.
-    /// Before the first `W` the flow is taken as zero (the vehicle starts from a hover).
+    /// Before the first `W` the flow is taken as zero (the vehicle starts from a hover). A frame
+    /// older than the tracker's state is ignored.
     pub fn update(&mut self, frame: &FrameFeatures, samples: &[InertialSample]) {
+        // A frame older than what the tracker holds adds nothing: frames arrive in order.
+        if self.state.is_some_and(|s| s.time_ns > frame.time_ns) {
+            return;
+        }
         let r = frame.world_from_body;
         let carried = self
             .state
-            .filter(|s| s.time_ns <= frame.time_ns)
             .map(|s| s.propagated(samples, frame.time_ns, self.integrate_acceleration));
         let centroid = frame.centroid_q.map(|q| r.transform_vector(&q));
         let flow = frame.flow_w_per_s.map(|w| r.transform_vector(&w));

@@ -6,7 +6,8 @@
 //! (`bias_random_walk`, unit/s/√Hz). Sampled at interval `Δt`, a sample's noise has standard
 //! deviation `σ/√Δt`, and the bias takes steps of standard deviation `σ_b √Δt`. Samples are the
 //! mean over the interval (what an IMU with an anti-aliasing filter reports), so the true rate
-//! and specific force passed in are interval means too.
+//! and specific force passed in are interval means too; the vibration, though, is sampled at
+//! the sample's instant (it aliases as an unfiltered IMU's would).
 //!
 //! Frames: body FRD. The specific force is `Rᵀ(a − g e3)` in NED: about `(0, 0, −g)` in hover.
 

@@ -1,10 +1,11 @@
 //! The closed-loop landing run.
 //!
-//! Each physics step (1 kHz by default): if an outer-loop tick is due, read the deck and the
-//! vehicle, measure `{q, W, η}`, check the touchdown cut, run the landing law and turn its
-//! output into thrust and attitude references; then run the attitude loop and advance the
-//! rotors and rigid body one RK4 step. The deck is read only at outer-loop ticks, so the
-//! collision check (true height ≤ 0) is sampled at that rate too.
+//! Each physics step (1 kHz by default): with sensors or a camera, sample the IMU and let the
+//! source take its fix or frame when one is due; if an outer-loop tick is due, read the deck and
+//! the vehicle, take the source's measurement `{q, W, η}`, decide the flight's phase, check the
+//! touchdown cut, run the landing law (or the autopilot's position loop) and turn its output
+//! into thrust and attitude references; then run the attitude loop and advance the rotors and
+//! rigid body one RK4 step. The collision check (true height ≤ 0) is made at outer-loop ticks.
 //!
 //! Touchdown is the instant the motors are cut (`d ≤ d_cut`): the touchdown figures are the
 //! relative velocity and lateral error at that instant. The drop of the last `d_cut` onto the
@@ -212,8 +213,10 @@ enum Phase {
     Track,
     /// The landing law.
     Land,
-    /// The target was lost: holding `hold_position`, climbing toward `ceiling_down_m` (NED).
+    /// The target was lost at `since_ns`: holding `hold_position` (a world position, as a GPS
+    /// hold does), climbing from there toward `ceiling_down_m` (NED) at the climb rate.
     TargetLost {
+        since_ns: u64,
         hold_position_in_world_m: Vector3<f64>,
         ceiling_down_m: f64,
     },
@@ -297,14 +300,20 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
         }
     };
     let mut imu = Imu::new(scenario.imu, stream_rng(scenario.seed, RngStream::Imu));
-    let range_noise_m = match scenario.measurement {
+    let timing = match scenario.measurement {
         MeasurementSpec::Ideal { .. } => None,
         MeasurementSpec::Sensors { timing, .. } | MeasurementSpec::Camera { timing, .. } => {
-            timing.range_noise_m
+            Some(timing)
         }
     };
+    let frame_interval_ns = match scenario.measurement {
+        MeasurementSpec::Camera { pipeline, .. } => 1_000_000_000 / pipeline.camera_hz,
+        MeasurementSpec::Sensors { gps, .. } => 1_000_000_000 / gps.rate_hz,
+        MeasurementSpec::Ideal { .. } => 0,
+    };
+    let mut imu_history = ImuHistory::for_timing(timing.as_ref(), frame_interval_ns);
+    let range_noise_m = timing.and_then(|t| t.range_noise_m);
     let mut range_rng = stream_rng(scenario.seed, RngStream::Range);
-    let mut imu_history = ImuHistory::default();
 
     let initial = &scenario.initial;
     let deck_at_start = deck.state_at(0.0);
@@ -404,15 +413,16 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 match &mut source {
                     Source::Ideal(ideal) => Some(LoopMeasurement {
                         measurement: ideal.measure(&truth),
-                        centroid_measured_ns: time_ns,
+                        centroid_delivered_ns: time_ns,
                     }),
                     Source::Sensors(sensors) => sensors.measure(time_ns, &mut imu_history),
                     Source::Camera(camera) => camera.measure(time_ns, &mut imu_history),
                 }
             };
             let frames_with_target = match &source {
-                Source::Camera(camera) => camera.frames_with_target,
-                _ => u32::from(measured.is_some()) * u32::MAX,
+                Source::Camera(camera) => camera.frames_with_target(),
+                Source::Sensors(sensors) => sensors.frames_with_target(),
+                Source::Ideal(_) => u32::MAX,
             };
             let shown = measured.map_or_else(|| undefined_measurement(time_ns), |m| m.measurement);
             let record = |setpoint: &AttitudeThrustSetpoint,
@@ -448,7 +458,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 }
                 Phase::Land => {
                     let lost = measured.is_some_and(|m| {
-                        time_ns.saturating_sub(m.centroid_measured_ns)
+                        time_ns.saturating_sub(m.centroid_delivered_ns)
                             > mission.target_lost_after_ns
                             && m.measurement
                                 .height_m
@@ -463,6 +473,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                         }
                         let position = truth.body.position_in_world_m;
                         phase = Phase::TargetLost {
+                            since_ns: time_ns,
                             hold_position_in_world_m: position,
                             ceiling_down_m: match mission.target_lost {
                                 // Up by the climb height, or back to the start if that is higher
@@ -541,17 +552,20 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 }
                 (
                     Phase::TargetLost {
+                        since_ns,
                         hold_position_in_world_m,
                         ceiling_down_m,
                     },
                     _,
                 ) => {
-                    // Climbing (NED: down decreasing) toward the ceiling at the climb rate.
+                    // A ramp from the height where it was lost up to the ceiling (NED: down
+                    // decreasing) at the climb rate, then a hold there.
+                    let climbed_m =
+                        mission.climb_speed_mps * (time_ns - since_ns) as f64 / 1e9;
                     let mut reference = hold_position_in_world_m;
-                    let climbing = truth.body.position_in_world_m.z > ceiling_down_m + 0.05;
                     let mut velocity = Vector3::zeros();
-                    if climbing {
-                        reference.z = truth.body.position_in_world_m.z - 0.5;
+                    reference.z = hold_position_in_world_m.z - climbed_m;
+                    if reference.z > ceiling_down_m {
                         velocity.z = -mission.climb_speed_mps;
                     } else {
                         reference.z = ceiling_down_m;

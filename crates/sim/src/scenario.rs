@@ -947,6 +947,20 @@ fn validate(
 
     let camera = validate_camera(&raw.camera, origin, base_dir)?;
     let measurement = validate_measurement(&raw.measurement, camera.rate_hz, origin)?;
+    // Ideal actuators set the attitude outright each outer-loop tick: the body has no rates for
+    // an IMU to measure, so the gyro (derotation, propagation) would read zero.
+    if actuation == Actuation::IdealForce && !matches!(measurement, MeasurementSpec::Ideal { .. })
+    {
+        return Err(invalid(
+            origin,
+            "vehicle.actuators",
+            "\"ideal\"",
+            format!(
+                "\"rotors\" when measurement.source = \"{}\" (ideal actuators have no body rates for the IMU)",
+                measurement.name()
+            ),
+        ));
+    }
     let render = validate_render(&raw.render, origin)?;
     // The deck texture is baked at render.deck_texel_m: bound its size (16384² texels, 1 GB).
     let texels_along = target.deck_size_m.max() / render.deck_texel_m;

@@ -26,22 +26,34 @@ use crate::loop_config::{CameraPipelineSpec, Compensation, GpsSpec, MeasurementT
 use crate::measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
 use crate::schedule::RateSchedule;
 
-/// How much IMU history is kept (ns): more than any latency plus a frame interval.
-const IMU_HISTORY_NS: u64 = 3_000_000_000;
-
 /// The IMU samples of the last few seconds, with the attitude estimate at each.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(crate) struct ImuHistory {
     samples: VecDeque<InertialSample>,
     attitudes: VecDeque<UnitQuaternion<f64>>,
+    keep_ns: u64,
 }
 
 impl ImuHistory {
+    /// A history long enough for `timing` with frames `frame_interval_ns` apart: the tracker
+    /// carries a frame from the previous one's stamp to the control time, up to the latency,
+    /// its jitter, the clock offset and two frame intervals back.
+    pub(crate) fn for_timing(timing: Option<&MeasurementTiming>, frame_interval_ns: u64) -> Self {
+        let reach = timing.map_or(0, |t| {
+            t.latency_ns + t.latency_jitter_ns + t.imu_time_offset_ns.unsigned_abs()
+        });
+        Self {
+            samples: VecDeque::new(),
+            attitudes: VecDeque::new(),
+            keep_ns: reach + 2 * frame_interval_ns + 1_000_000_000,
+        }
+    }
+
     pub(crate) fn push(&mut self, sample: InertialSample, attitude: UnitQuaternion<f64>) {
         while self
             .samples
             .front()
-            .is_some_and(|s| s.time_ns + IMU_HISTORY_NS < sample.time_ns)
+            .is_some_and(|s| s.time_ns + self.keep_ns < sample.time_ns)
         {
             self.samples.pop_front();
             self.attitudes.pop_front();
@@ -89,6 +101,10 @@ pub(crate) struct DelayedFeatures {
     pending: VecDeque<(u64, FrameFeatures)>,
     tracker: FeatureTracker,
     last_available_ns: u64,
+    /// Delivered frames in a row that measured `q`.
+    frames_with_target: u32,
+    /// When the newest frame that measured `q` was delivered (ns).
+    centroid_delivered_ns: Option<u64>,
 }
 
 impl DelayedFeatures {
@@ -99,19 +115,29 @@ impl DelayedFeatures {
             pending: VecDeque::new(),
             tracker: FeatureTracker::new(timing.compensation == Compensation::Imu),
             last_available_ns: 0,
+            frames_with_target: 0,
+            centroid_delivered_ns: None,
         }
     }
 
-    /// Queues features taken at `exposure_ns` (true time). They arrive in order: a frame never
-    /// overtakes the one before it.
-    fn submit(&mut self, exposure_ns: u64, mut features: FrameFeatures) {
+    /// Delivered frames in a row that measured `q`: what the flight computer has seen so far.
+    pub(crate) fn frames_with_target(&self) -> u32 {
+        self.frames_with_target
+    }
+
+    /// Queues features taken at `exposure_ns` (true time), processed at `processed_ns`. They
+    /// arrive a latency after the exposure, never before they were processed, and in order: a
+    /// frame never overtakes the one before it.
+    fn submit(&mut self, exposure_ns: u64, processed_ns: u64, mut features: FrameFeatures) {
         let jitter = if self.timing.latency_jitter_ns > 0 {
             self.latency_rng
                 .random_range(0..=self.timing.latency_jitter_ns)
         } else {
             0
         };
-        let available = (exposure_ns + self.timing.latency_ns + jitter).max(self.last_available_ns);
+        let available = (exposure_ns + self.timing.latency_ns + jitter)
+            .max(processed_ns)
+            .max(self.last_available_ns);
         self.last_available_ns = available;
         features.time_ns = exposure_ns.saturating_add_signed(self.timing.imu_time_offset_ns);
         self.pending.push_back((available, features));
@@ -125,6 +151,12 @@ impl DelayedFeatures {
             }
             self.pending.pop_front();
             self.tracker.update(&features, imu.samples());
+            if features.centroid_q.is_some() {
+                self.frames_with_target += 1;
+                self.centroid_delivered_ns = Some(available);
+            } else {
+                self.frames_with_target = 0;
+            }
         }
     }
 
@@ -140,7 +172,7 @@ impl DelayedFeatures {
         };
         Some(LoopMeasurement {
             measurement: carried.measurement(),
-            centroid_measured_ns: state.centroid_measured_ns,
+            centroid_delivered_ns: self.centroid_delivered_ns.unwrap_or(now_ns),
         })
     }
 }
@@ -183,8 +215,10 @@ pub struct PipelineTimes {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct LoopMeasurement {
     pub(crate) measurement: VisualMeasurement,
-    /// Exposure time of the newest frame that measured `q` (ns).
-    pub(crate) centroid_measured_ns: u64,
+    /// When the newest frame that measured `q` reached the outer loop (ns): how long the target
+    /// has been out of sight is counted from there, not from its exposure, so that latency alone
+    /// never reads as a loss.
+    pub(crate) centroid_delivered_ns: u64,
 }
 
 /// Rendered frames → vision → features.
@@ -200,8 +234,9 @@ pub(crate) struct CameraSource {
     frame_index: u64,
     pub(crate) frames: Vec<FrameRecord>,
     pub(crate) times: PipelineTimes,
-    /// Frames in a row that measured `q`.
-    pub(crate) frames_with_target: u32,
+    /// Rendered frames waiting for the IMU to reach their stamp (a camera clock ahead of the
+    /// IMU's): exposure, stamp, the truth at the exposure, and the image.
+    waiting: VecDeque<(u64, u64, TruthSnapshot, RgbImage)>,
 }
 
 impl CameraSource {
@@ -244,55 +279,84 @@ impl CameraSource {
             frame_index: 0,
             frames: Vec::new(),
             times: PipelineTimes::default(),
-            frames_with_target: 0,
+            waiting: VecDeque::new(),
         }
     }
 
-    /// Takes a frame if one is due at `truth.time_ns`.
+    /// Delivered frames in a row that measured `q`.
+    pub(crate) fn frames_with_target(&self) -> u32 {
+        self.delayed.frames_with_target()
+    }
+
+    /// Takes a frame if one is due at `truth.time_ns`, and measures the frames whose stamps the
+    /// IMU has reached.
     pub(crate) fn on_physics_tick(&mut self, truth: &TruthSnapshot, imu: &ImuHistory) {
         let now_ns = truth.time_ns;
-        if !self.schedule.poll(now_ns) {
-            return;
-        }
         // A camera clock behind the IMU's starts once its timestamps reach the run's start.
-        let Some(stamp_ns) = now_ns.checked_add_signed(self.delayed.timing.imu_time_offset_ns)
-        else {
-            return;
-        };
-        let view = CameraView {
-            world_from_body: truth.body.world_from_body,
-            body_position_in_world_m: truth.body.position_in_world_m,
-            deck_position_in_world_m: truth.deck.position_in_world_m,
-            world_from_deck: truth.deck.world_from_deck,
-            time_s: now_ns as f64 * 1e-9,
-        };
-        let started = Instant::now();
-        self.renderer
-            .render_rgb_parallel(&view, self.frame_index, &mut self.frame);
-        let rendered = Instant::now();
-        self.frame_index += 1;
+        let stamp = now_ns.checked_add_signed(self.delayed.timing.imu_time_offset_ns);
+        if self.schedule.poll(now_ns)
+            && let Some(stamp_ns) = stamp
+        {
+            let view = CameraView {
+                world_from_body: truth.body.world_from_body,
+                body_position_in_world_m: truth.body.position_in_world_m,
+                deck_position_in_world_m: truth.deck.position_in_world_m,
+                world_from_deck: truth.deck.world_from_deck,
+                time_s: now_ns as f64 * 1e-9,
+            };
+            let started = Instant::now();
+            // Reuse the image of a frame already measured (no allocation per frame).
+            let mut image = std::mem::replace(&mut self.frame, RgbImage::new(0, 0));
+            self.renderer
+                .render_rgb_parallel(&view, self.frame_index, &mut image);
+            self.times.render_s += started.elapsed().as_secs_f64();
+            self.frame_index += 1;
+            self.waiting.push_back((now_ns, stamp_ns, *truth, image));
+        }
+        while self
+            .waiting
+            .front()
+            .is_some_and(|&(_, stamp_ns, _, _)| stamp_ns <= now_ns)
+        {
+            let Some((exposure_ns, stamp_ns, at_exposure, image)) = self.waiting.pop_front() else {
+                break;
+            };
+            self.measure_frame(exposure_ns, stamp_ns, &at_exposure, &image, now_ns, imu);
+            self.frame = image;
+        }
+    }
 
-        // What the flight computer knows: the frame's timestamp on its own clock, the attitude
-        // estimate and the gyro over the interval, both on the IMU's clock.
+    /// Runs the vision pipeline on one frame, as the flight computer would once the IMU has
+    /// reached the frame's stamp: the attitude estimate there and the gyro over the interval
+    /// since the previous frame, both on the IMU's clock.
+    fn measure_frame(
+        &mut self,
+        exposure_ns: u64,
+        stamp_ns: u64,
+        truth: &TruthSnapshot,
+        image: &RgbImage,
+        now_ns: u64,
+        imu: &ImuHistory,
+    ) {
         let previous_stamp_ns = self.previous.map(|(t, _)| t);
         let imu_state = ImuState {
             world_from_body: imu.attitude_at(stamp_ns),
             gyro_mean_in_body_radps: imu.mean_gyro(previous_stamp_ns.unwrap_or(0), stamp_ns),
         };
         let rgb = RgbImageRef {
-            width: self.frame.width() as usize,
-            height: self.frame.height() as usize,
-            pixels: self.frame.as_raw(),
+            width: image.width() as usize,
+            height: image.height() as usize,
+            pixels: image.as_raw(),
         };
         let t_s = stamp_ns as f64 * 1e-9;
+        let started = Instant::now();
         let measured = self.perception.process(&rgb, t_s, &imu_state);
         let without = self
             .without_derotation
             .as_mut()
             .and_then(|p| p.process(&rgb, t_s, &imu_state).ok())
             .and_then(|m| m.w_in_body_per_s.ok());
-        self.times.render_s += (rendered - started).as_secs_f64();
-        self.times.perception_s += rendered.elapsed().as_secs_f64();
+        self.times.perception_s += started.elapsed().as_secs_f64();
         // The renderer and the pipeline share one camera model, so the frame always fits.
         let Ok(m) = measured else {
             return;
@@ -304,7 +368,7 @@ impl CameraSource {
         });
         self.previous = Some((stamp_ns, truth_now.flow_w_per_s));
         self.frames.push(FrameRecord {
-            time_s: now_ns as f64 * 1e-9,
+            time_s: exposure_ns as f64 * 1e-9,
             centroid_q: m.q_in_body.ok(),
             true_centroid_q: truth_now.centroid_q,
             flow_w_per_s: m.w_in_body_per_s.ok(),
@@ -315,12 +379,8 @@ impl CameraSource {
             corners_seen: m.landmarks_seen,
             points_tracked: m.points_tracked,
         });
-        self.frames_with_target = if m.q_in_body.is_ok() {
-            self.frames_with_target + 1
-        } else {
-            0
-        };
         self.delayed.submit(
+            exposure_ns,
             now_ns,
             FrameFeatures {
                 time_ns: stamp_ns,
@@ -363,6 +423,11 @@ impl SensorSource {
         }
     }
 
+    /// Delivered fixes in a row (all of them: a fix always measures `q`).
+    pub(crate) fn frames_with_target(&self) -> u32 {
+        self.delayed.frames_with_target()
+    }
+
     pub(crate) fn on_physics_tick(&mut self, truth: &TruthSnapshot, imu: &ImuHistory) {
         if !self.schedule.poll(truth.time_ns) {
             return;
@@ -382,6 +447,7 @@ impl SensorSource {
         }
         let m = self.features.measure(&fix);
         self.delayed.submit(
+            truth.time_ns,
             truth.time_ns,
             FrameFeatures {
                 time_ns: stamp_ns,

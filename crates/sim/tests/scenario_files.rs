@@ -360,6 +360,7 @@ fn measurement_imu_and_mission_settings_are_checked_and_named() {
         ("imu.gyro_noise_density=-1e-4", "imu.gyro_noise_density"),
         ("mission.detect_frames=0", "mission.detect_frames"),
         ("mission.climb_speed_mps=0", "mission.climb_speed_mps"),
+        ("vehicle.actuators=ideal", "vehicle.actuators"),
     ] {
         let e = error_text(vision, &[set]);
         assert!(e.contains(key), "{set}: {e}");

@@ -181,13 +181,15 @@ fn losing_the_target_aborts_or_holds_as_the_scenario_says() {
     .sqrt();
     assert!(moved < 0.3, "moved {moved} m while holding");
 
-    // Climbing: 2 m up at 0.5 m/s.
+    // Climbing: 2 m up at 0.5 m/s (150 ticks a second), then holding there.
     let climbed = runaway("climb");
     let k = first_lost(&climbed);
-    let (at_loss, later) = (&climbed.records[k], &climbed.records[k + 900]);
-    assert_eq!(later.phase, "target-lost");
-    let climb = at_loss.down_m - later.down_m;
-    assert!((climb - 2.0).abs() < 0.2, "climbed {climb} m in 6 s");
+    let at = |ticks: usize| &climbed.records[k + ticks];
+    let rate = (at(150).down_m - at(450).down_m) / 2.0;
+    assert!((rate - 0.5).abs() < 0.08, "climbed at {rate} m/s");
+    assert_eq!(at(900).phase, "target-lost");
+    let climb = at(0).down_m - at(900).down_m;
+    assert!((climb - 2.0).abs() < 0.15, "climbed {climb} m in 6 s");
 }
 
 #[test]

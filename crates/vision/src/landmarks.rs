@@ -1048,7 +1048,6 @@ fn measure_sides(
         let ideal_line = ideal.as_ref().and_then(|pts| fit_line(pts, fit.line.n));
         let rms = match (&ideal, ideal_line) {
             (Some(pts), Some(line)) if fit.rms > MAX_SIDE_RMS_PX => rms_about(pts, &line),
-            (Some(_), None) => f64::INFINITY,
             _ => fit.rms,
         };
         if fit.inliers < 6 || (fit.inliers as f64) < 0.6 * fit.valid as f64 || rms > MAX_SIDE_RMS_PX
