@@ -560,8 +560,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                 ) => {
                     // A ramp from the height where it was lost up to the ceiling (NED: down
                     // decreasing) at the climb rate, then a hold there.
-                    let climbed_m =
-                        mission.climb_speed_mps * (time_ns - since_ns) as f64 / 1e9;
+                    let climbed_m = mission.climb_speed_mps * (time_ns - since_ns) as f64 / 1e9;
                     let mut reference = hold_position_in_world_m;
                     let mut velocity = Vector3::zeros();
                     reference.z = hold_position_in_world_m.z - climbed_m;

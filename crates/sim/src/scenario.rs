@@ -949,8 +949,7 @@ fn validate(
     let measurement = validate_measurement(&raw.measurement, camera.rate_hz, origin)?;
     // Ideal actuators set the attitude outright each outer-loop tick: the body has no rates for
     // an IMU to measure, so the gyro (derotation, propagation) would read zero.
-    if actuation == Actuation::IdealForce && !matches!(measurement, MeasurementSpec::Ideal { .. })
-    {
+    if actuation == Actuation::IdealForce && !matches!(measurement, MeasurementSpec::Ideal { .. }) {
         return Err(invalid(
             origin,
             "vehicle.actuators",
