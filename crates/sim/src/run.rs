@@ -120,7 +120,8 @@ pub struct RunResult {
     pub frames: Vec<FrameRecord>,
     /// Phase changes and target losses.
     pub events: MissionEvents,
-    /// Wall time of the camera pipeline (camera runs only).
+    /// Wall time of the camera pipeline (camera runs only). It is measured, so it differs
+    /// between runs that are otherwise identical: compare records and frames, not whole results.
     pub pipeline_times: PipelineTimes,
 }
 
