@@ -424,24 +424,21 @@ fn a_square_cut_by_the_border_gives_no_false_corner() {
     );
 }
 
-#[test]
-fn q_at_close_range_where_the_lens_bows_the_square() {
-    // 0.85–2 m up the square spans 160–380 px, and the barrel lens bows its sides by up to
-    // ~6 px: the detector judges, groups and intersects them in ideal pixels.
+/// The worst relative errors of q and of the height from the square's size, and the corners
+/// seen, over level views of the square from `heights` (each view slightly turned and offset by
+/// `pose(k, height)`, keeping the square in view).
+fn square_at_heights(
+    heights: &[f64],
+    pose: impl Fn(usize, f64) -> (UnitQuaternion<f64>, Vector3<f64>),
+) -> (f64, f64, usize) {
     let model = camera();
     let renderer = renderer(Vector2::zeros());
     let mut perception =
         Perception::new(model, CameraMount::default(), PerceptionConfig::default());
     let mut frame = RgbImage::new(1, 1);
-    let (mut worst, mut seen): (f64, usize) = (0.0, 0);
-    let mut worst_height: f64 = 0.0;
-    let heights = [0.85, 0.95, 1.05, 1.2, 1.35, 1.5, 1.7, 2.0];
-    for (k, height) in heights.into_iter().enumerate() {
-        // Closer in, less yaw and offset, so that the whole square stays in view.
-        let reach = height - 0.85;
-        let attitude =
-            UnitQuaternion::from_euler_angles(0.02, -0.03, 0.02 + 0.25 * reach + 0.03 * k as f64);
-        let position = Vector3::new(0.02 + 0.04 * reach, -0.02 - 0.06 * reach, -height);
+    let (mut worst, mut worst_height, mut seen) = (0.0f64, 0.0f64, 0);
+    for (k, &height) in heights.iter().enumerate() {
+        let (attitude, position) = pose(k, height);
         let view = level_view(position, attitude);
         renderer.render_rgb(&[view], k as u64, &mut frame);
         let m = process(
@@ -472,22 +469,53 @@ fn q_at_close_range_where_the_lens_bows_the_square() {
         let height_error = (m.height_m.unwrap() - height).abs() / height;
         worst_height = worst_height.max(height_error);
     }
+    (worst, worst_height, seen)
+}
+
+#[test]
+fn q_at_close_range_where_the_lens_bows_the_square() {
+    // 0.85–2 m up the square spans 160–380 px, and the barrel lens bows its sides by up to
+    // ~6 px: the detector judges, groups and intersects them in ideal pixels.
+    let heights = [0.85, 0.95, 1.05, 1.2, 1.35, 1.5, 1.7, 2.0];
+    let (worst, worst_height, seen) = square_at_heights(&heights, |k, height| {
+        // Closer in, less yaw and offset, so that the whole square stays in view.
+        let reach = height - 0.85;
+        (
+            UnitQuaternion::from_euler_angles(0.02, -0.03, 0.02 + 0.25 * reach + 0.03 * k as f64),
+            Vector3::new(0.02 + 0.04 * reach, -0.02 - 0.06 * reach, -height),
+        )
+    });
     eprintln!(
-        "q at 0.85–2 m: worst error {:.3} % of |q|, {seen} of {} corners",
+        "q at 0.85–2 m: worst error {:.3} % of |q|, height {:.3} %, {seen} of {} corners",
         100.0 * worst,
+        100.0 * worst_height,
         4 * heights.len()
-    );
-    eprintln!(
-        "height from the square's size at 0.85–2 m: worst error {:.3} %",
-        100.0 * worst_height
     );
     assert!(worst <= 0.005, "worst q error {worst}");
     assert!(worst_height <= 0.005, "worst height error {worst_height}");
-    assert!(
-        seen >= 4 * heights.len() - 2,
-        "{seen} corners of {}",
+    assert!(seen >= 4 * heights.len() - 2, "{seen} corners");
+}
+
+#[test]
+fn q_from_far_where_the_tags_crowd_the_square_edges() {
+    // 6–10 m up the square spans 32–53 px and its red band outside the tags 3–6 px: the side
+    // windows narrow to fit it.
+    let heights = [6.0, 7.0, 8.0, 9.0, 10.0];
+    let (worst, worst_height, seen) = square_at_heights(&heights, |k, height| {
+        (
+            UnitQuaternion::from_euler_angles(0.03, -0.02, 0.3 + 0.4 * k as f64),
+            Vector3::new(0.8 - 0.3 * k as f64, -0.5 + 0.2 * k as f64, -height),
+        )
+    });
+    eprintln!(
+        "q at 6–10 m: worst error {:.3} % of |q|, height {:.3} %, {seen} of {} corners",
+        100.0 * worst,
+        100.0 * worst_height,
         4 * heights.len()
     );
+    assert!(worst <= 0.005, "worst q error {worst}");
+    assert!(worst_height <= 0.01, "worst height error {worst_height}");
+    assert!(seen >= 4 * heights.len() - 2, "{seen} corners");
 }
 
 #[test]

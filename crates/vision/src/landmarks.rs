@@ -16,7 +16,9 @@
 //!    redness `R − G` are normalised between the local outside level and the red level and
 //!    summed. For an anti-aliased (area-sampled) straight edge that sum is exactly how far the edge
 //!    lies inside the column, whatever the edge's angle. A robust total-least-squares line is
-//!    fitted to those edge points (two passes).
+//!    fitted to those edge points (two passes). The columns reach ±4 px across the edge, or ±3 and
+//!    ±2 px where the red band inside the edge is narrower than that (a distant target, whose tags
+//!    come within a few pixels of its edges).
 //! 6. **Corners** are intersections of consecutive sides. A corner is reported only if both sides
 //!    were traced up to it, the traced boundary passes within 1.8 px of it, it lies inside the
 //!    image by at least [`LandmarkConfig::border_margin_px`], and the sides are plausible: the
@@ -1036,10 +1038,15 @@ fn measure_sides(
         if (t1 - t0).is_nan() || t1 - t0 < 6.0 {
             continue;
         }
-        let Some(first) = refine_pass(img, &guide, (t0, t1), 4, bufs) else {
+        // Windows of ±4 px across the edge first; narrower ones where the red band inside the
+        // edge is thinner than that (a distant target: the tags come within 4 px of the edge).
+        let Some((first, half)) = [4, 3, 2]
+            .into_iter()
+            .find_map(|half| refine_pass(img, &guide, (t0, t1), half, bufs).map(|f| (f, half)))
+        else {
             continue;
         };
-        let Some(fit) = refine_pass(img, &first.line, (t0, t1), 3, bufs) else {
+        let Some(fit) = refine_pass(img, &first.line, (t0, t1), half.min(3), bufs) else {
             continue;
         };
         // Straightness is judged where the side is straight: in ideal pixels, with a lens
