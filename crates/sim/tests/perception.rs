@@ -427,6 +427,7 @@ fn a_square_cut_by_the_border_gives_no_false_corner() {
 /// The worst relative errors of q and of the height from the square's size, and the corners
 /// seen, over level views of the square from `heights` (each view slightly turned and offset by
 /// `pose(k, height)`, keeping the square in view).
+#[allow(clippy::print_stderr, reason = "the test prints what it measured")]
 fn square_at_heights(
     heights: &[f64],
     pose: impl Fn(usize, f64) -> (UnitQuaternion<f64>, Vector3<f64>),
