@@ -72,6 +72,10 @@ pub struct TrackedFeatures {
     pub flow_measured_ns: Option<u64>,
 }
 
+/// Below this carried height the accelerometer's term `a/d` is left out: a height that dead
+/// reckoning on a bad flow has run toward zero would blow the flow up.
+const MIN_HEIGHT_FOR_ACCELERATION_M: f64 = 0.05;
+
 /// Standard gravity (m/s²), the value the accelerometer's specific force is relative to.
 pub const GRAVITY_MPS2: f64 = 9.80665;
 
@@ -138,7 +142,7 @@ impl TrackedFeatures {
         let half_turn = UnitQuaternion::from_scaled_axis(sample.gyro_in_body_radps * (0.5 * dt));
         let mid_attitude = self.world_from_body * half_turn;
         if let Some(height) = self.height_m
-            && height > 0.0
+            && height > MIN_HEIGHT_FOR_ACCELERATION_M
             && integrate_acceleration
         {
             let accel = mid_attitude.transform_vector(&sample.specific_force_in_body_mps2)

@@ -419,7 +419,14 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                     Source::Sensors(sensors) => sensors.measure(time_ns, &mut imu_history),
                     Source::Camera(camera) => camera.measure(time_ns, &mut imu_history),
                 }
-            };
+            }
+            // Features that are not finite (a carried height that ran to zero) are no measurement.
+            .filter(|m| {
+                let v = &m.measurement;
+                v.centroid_q.iter().all(|x| x.is_finite())
+                    && v.flow_w_per_s.iter().all(|x| x.is_finite())
+                    && v.height_m.is_none_or(|d| d.is_finite() && d > 0.0)
+            });
             let frames_with_target = match &source {
                 Source::Camera(camera) => camera.frames_with_target(),
                 Source::Sensors(sensors) => sensors.frames_with_target(),

@@ -141,13 +141,14 @@ fn without_the_target_in_view_the_vehicle_hovers_and_never_lands() {
     assert!((last.north_m - 12.0).abs() < 0.05 && (last.down_m + 4.0).abs() < 0.05);
 }
 
-/// A deck that speeds away faster than the landing follows, so that the target leaves the view.
+/// A deck that speeds away faster than the landing follows, so that the target leaves the view
+/// for good.
 fn runaway(policy: &str) -> RunResult {
     run(&scenario(
         "paper-centroid",
         &[
             "duration_s=12",
-            "deck.velocity_mps=[4.0, 0.0, 0.0]",
+            "deck.velocity_mps=[6.0, 0.0, 0.0]",
             &format!("mission.target_lost={policy}"),
             "mission.target_lost_after_s=0.5",
         ],
