@@ -75,18 +75,22 @@ fn rgb(frame: &RgbImage) -> RgbImageRef<'_> {
     }
 }
 
-fn pyramid(frame: &RgbImage) -> Pyramid {
-    let mut gray = Vec::new();
-    rgb_to_gray(&rgb(frame), &mut gray);
-    let mut p = Pyramid::default();
-    p.build(
+/// Grey conversion and the 3-level pyramid of `frame`, into the buffers given.
+fn build_pyramid(frame: &RgbImage, gray: &mut Vec<u8>, pyramid: &mut Pyramid) {
+    rgb_to_gray(&rgb(frame), gray);
+    pyramid.build(
         &GrayImageRef {
             width: 640,
             height: 480,
-            pixels: &gray,
+            pixels: gray,
         },
         3,
     );
+}
+
+fn pyramid(frame: &RgbImage) -> Pyramid {
+    let (mut gray, mut p) = (Vec::new(), Pyramid::default());
+    build_pyramid(frame, &mut gray, &mut p);
     p
 }
 
@@ -118,17 +122,7 @@ fn whole_pipeline(bencher: divan::Bencher) {
 fn gray_and_pyramid(bencher: divan::Bencher) {
     let frames = frames();
     let (mut gray, mut p) = (Vec::new(), Pyramid::default());
-    bencher.bench_local(|| {
-        rgb_to_gray(&rgb(&frames[0]), &mut gray);
-        p.build(
-            &GrayImageRef {
-                width: 640,
-                height: 480,
-                pixels: &gray,
-            },
-            3,
-        );
-    });
+    bencher.bench_local(|| build_pyramid(&frames[0], &mut gray, &mut p));
 }
 
 #[divan::bench]

@@ -9,25 +9,13 @@
 )]
 
 use deckland_sim::camera::{CameraView, RenderSettings, Renderer, frame_truth, project_deck_point};
-use deckland_vision::camera::{BrownConrady, CameraModel, CameraMount, PinholeIntrinsics};
+use deckland_vision::camera::{CameraModel, CameraMount};
 use deckland_vision::target::TargetLayout;
 use image::RgbImage;
 use nalgebra::{Matrix2, Point2, UnitQuaternion, Vector2, Vector3};
 
-fn camera() -> CameraModel {
-    let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
-    CameraModel::new(
-        k,
-        BrownConrady {
-            k1: -0.05,
-            k2: 0.004,
-            p1: 0.0004,
-            p2: -0.0002,
-            k3: 0.0,
-        },
-    )
-    .unwrap()
-}
+mod common;
+use common::camera;
 
 fn renderer() -> Renderer {
     Renderer::new(

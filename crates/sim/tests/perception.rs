@@ -12,7 +12,7 @@
 use deckland_sim::camera::{
     CameraView, RenderSettings, Renderer, deck_point_at_pixel, frame_truth, project_deck_point,
 };
-use deckland_vision::camera::{BrownConrady, CameraModel, CameraMount, PinholeIntrinsics};
+use deckland_vision::camera::CameraMount;
 use deckland_vision::features::{AnnulusGrid, SelectionParams, SelectionScratch, select_points};
 use deckland_vision::flow::FlowEstimator;
 use deckland_vision::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
@@ -23,20 +23,8 @@ use deckland_vision::target::TargetLayout;
 use image::RgbImage;
 use nalgebra::{Point2, UnitQuaternion, Vector2, Vector3};
 
-fn camera() -> CameraModel {
-    let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
-    CameraModel::new(
-        k,
-        BrownConrady {
-            k1: -0.05,
-            k2: 0.004,
-            p1: 0.0004,
-            p2: -0.0002,
-            k3: 0.0,
-        },
-    )
-    .unwrap()
-}
+mod common;
+use common::camera;
 
 /// Sensor noise on ([`NOISE`]); the sea held still so that every textured pixel moves as the
 /// deck plane does (the sea's drift is an outlier test of its own).
