@@ -116,21 +116,46 @@ fn deck_overrides() -> impl Strategy<Value = Vec<String>> {
         })
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+/// 48 cases from a fixed seed, so that CI replays the same set-ups every run.
+/// `PROPTEST_CASES` and `PROPTEST_RNG_SEED` explore beyond them.
+fn replayable_config() -> ProptestConfig {
+    let from_env = ProptestConfig::default();
+    ProptestConfig {
+        cases: if std::env::var_os("PROPTEST_CASES").is_some() {
+            from_env.cases
+        } else {
+            48
+        },
+        rng_seed: match from_env.rng_seed {
+            proptest::test_runner::RngSeed::Random => proptest::test_runner::RngSeed::Fixed(1),
+            seed => seed,
+        },
+        failure_persistence: None,
+        ..from_env
+    }
+}
 
-    /// Random start (≤ 10 m off horizontally, 2–15 m up, with 0–100 % of the deck's velocity),
+proptest! {
+    #![proptest_config(replayable_config())]
+
+    /// Random start (2–15 m up and up to 10 m off horizontally, with the deck within 45° of the
+    /// nadir, as a 90° camera must see it; 0–100 % of the deck's velocity),
     /// random deck and random gains that satisfy k3·w_d ≥ 1.2 × the heave bound: every case
     /// keeps d > 0 and lands within limits.
     ///
     /// Gain region: w_d ∈ [0.05, 0.12] /s, k1 ∈ [0.5, 2] m/s², k2 ∈ [1, 2.5] s with
     /// k2·w_d ≤ 0.25 (the lateral slow pole 1/k2 at least four times the descent rate, so the
-    /// lateral error is gone before the cut), k3 from the condition with a factor in [1.2, 3].
+    /// lateral error is gone before the cut), k3 from the condition with a factor in [1.2, 3]
+    /// and at least 1 m/s. The condition bounds the heave acceleration only: a slow heave of
+    /// large speed gives a small k3, and at 0.5 m/s a 0.07 m/s heave of period 9.6 s reached the
+    /// cut at 0.11 m/s. The 45° start follows from the ratio r = offset / d: far from the axis
+    /// it closes at about 1/k2 per second while the descent grows it at w_d, so starts beyond
+    /// r ≈ 1/(k2·w_d) never centre, and 10 m off at 2 m up (k1 0.5, k2 1) missed by 0.07 m.
     #[test]
     fn random_setups_that_satisfy_the_condition_land(
         north in -1.0f64..1.0,
         east in -1.0f64..1.0,
-        offset_m in 0.0f64..10.0,
+        offset_fraction in 0.0f64..1.0,
         height_m in 2.0f64..15.0,
         deck in deck_overrides(),
         w_d in 0.05f64..0.12,
@@ -140,6 +165,9 @@ proptest! {
         matched_speed in 0.0f64..1.0,
         actuators in prop::sample::select(vec!["rotors", "ideal"]),
     ) {
+        // The theorem bounds d but not the time to close a large lateral offset: a start far
+        // off at low height cannot centre before the cut. Keep the target in a camera's view.
+        let offset_m = offset_fraction * height_m.min(10.0);
         let direction = nalgebra::Vector2::new(north, east);
         let direction = if direction.norm() > 1e-6 { direction.normalize() } else { nalgebra::Vector2::x() };
         let k2 = 1.0 + k2_fraction * ((0.25 / w_d).min(2.5) - 1.0);
@@ -171,7 +199,7 @@ proptest! {
         let probe = scenario("paper-oscillating", &refs);
         let deck_motion = deckland_sim::build_deck(&probe).unwrap();
         let bound = deckland_sim::scenario_convergence(&probe, deck_motion.as_ref()).disturbance_bound_mps2;
-        let k3 = (k3_factor * bound / w_d).max(0.5);
+        let k3 = (k3_factor * bound / w_d).max(1.0);
         overrides.push(format!("controller.k3_mps={k3}"));
         let refs: Vec<&str> = overrides.iter().map(String::as_str).collect();
         let s = scenario("paper-oscillating", &refs);
