@@ -235,6 +235,12 @@ fn print_summary(
             mission.target_lost_count, mission.reacquired_count, mission.target_lost_s
         );
     }
+    if mission.flow_rejected_count > 0 {
+        println!(
+            "  flow gate         rejected W in {} frame(s): the carried flow was kept",
+            mission.flow_rejected_count
+        );
+    }
     if let Some(errors) = &summary.feature_errors {
         let show = |name: &str, stats: Option<deckland_sim::ErrorStats>, unit: &str| {
             if let Some(e) = stats {

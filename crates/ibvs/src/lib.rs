@@ -30,4 +30,7 @@ pub use error::IbvsError;
 pub use law::{LandingController, LandingGains};
 pub use measurement::VisualMeasurement;
 pub use touchdown::TouchdownCut;
-pub use tracker::{FeatureTracker, FrameFeatures, GRAVITY_MPS2, InertialSample, TrackedFeatures};
+pub use tracker::{
+    FeatureTracker, FlowGate, FlowVerdict, FrameFeatures, GRAVITY_MPS2, InertialSample,
+    TrackedFeatures,
+};

@@ -21,6 +21,11 @@
 //! - from the newest frame's exposure to the control time ([`TrackedFeatures::propagated`]), the
 //!   latency compensation.
 //!
+//! A measured `W` that disagrees with the flow carried from the previous frames by more than a
+//! [`FlowGate`] allows is rejected and the carried flow kept: the flow of points that are not on
+//! the deck (the sea, when the deck leaves the view or the vehicle tilts hard) gives a `W` that
+//! no motion of the vehicle explains.
+//!
 //! Pure: times are integer nanoseconds passed in; nothing reads a clock.
 
 use nalgebra::{UnitQuaternion, UnitVector3, Vector3};
@@ -161,12 +166,61 @@ impl TrackedFeatures {
     }
 }
 
+/// The innovation gate on a measured flow: it is accepted when it lies within
+/// `floor + relative·|w_carried| + growth·(time since the last accepted W)` of the carried flow
+/// (all in 1/s). The last term lets a carried flow that has drifted (on an accelerometer bias,
+/// say) be corrected after a run of rejections.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowGate {
+    /// Allowed disagreement at zero flow (1/s).
+    pub floor_per_s: f64,
+    /// Allowed disagreement per unit of carried flow.
+    pub relative: f64,
+    /// Growth of the allowance with the time since the last accepted flow (1/s²).
+    pub growth_per_s2: f64,
+}
+
+impl Default for FlowGate {
+    /// A camera's `W` is within about 0.01 1/s of the truth over the deck (0.15 1/s at altitude
+    /// over a drifting sea), and between frames the carried flow errs by `a_bias·Δt/d`
+    /// (0.002 1/s at 0.5 m for a 0.03 m/s² bias over 33 ms). The garbage flow of a view mostly
+    /// off the deck is off by 1–8 1/s. The floor sits between, with room for a `d` of 0.3 m.
+    fn default() -> Self {
+        Self {
+            floor_per_s: 0.5,
+            relative: 0.5,
+            growth_per_s2: 1.0,
+        }
+    }
+}
+
+impl FlowGate {
+    /// Whether `measured` may replace `carried` when the last accepted flow is `since_s` old.
+    pub fn admits(&self, carried: &Vector3<f64>, measured: &Vector3<f64>, since_s: f64) -> bool {
+        let allowance =
+            self.floor_per_s + self.relative * carried.norm() + self.growth_per_s2 * since_s;
+        (measured - carried).norm() <= allowance
+    }
+}
+
+/// What became of a frame's flow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlowVerdict {
+    /// The frame measured no `W` (or the tracker had no state to put it in).
+    NotMeasured,
+    /// The measured `W` replaced the carried one.
+    Accepted,
+    /// The gate rejected the measured `W`; the carried one was kept.
+    Rejected,
+}
+
 /// Carries the features from frame to frame: each frame replaces what it measured and the rest
 /// is dead-reckoned from the previous frame.
 #[derive(Debug, Clone, Default)]
 pub struct FeatureTracker {
     state: Option<TrackedFeatures>,
     integrate_acceleration: bool,
+    flow_gate: Option<FlowGate>,
 }
 
 impl FeatureTracker {
@@ -176,7 +230,14 @@ impl FeatureTracker {
         Self {
             state: None,
             integrate_acceleration,
+            flow_gate: None,
         }
+    }
+
+    /// The same tracker with `gate` checking each measured flow (`None`: every one accepted).
+    pub fn with_flow_gate(mut self, gate: Option<FlowGate>) -> Self {
+        self.flow_gate = gate;
+        self
     }
 
     /// The features at the newest frame's exposure; `None` until a frame has measured `q`.
@@ -191,18 +252,32 @@ impl FeatureTracker {
 
     /// Takes in a frame; `samples` must cover the interval since the previous frame's exposure.
     /// Before the first `W` the flow is taken as zero (the vehicle starts from a hover). A frame
-    /// older than the tracker's state is ignored.
-    pub fn update(&mut self, frame: &FrameFeatures, samples: &[InertialSample]) {
+    /// older than the tracker's state is ignored. The first flow after a start or a reset is
+    /// taken as measured; later ones pass the gate, if there is one.
+    pub fn update(&mut self, frame: &FrameFeatures, samples: &[InertialSample]) -> FlowVerdict {
         // A frame older than what the tracker holds adds nothing: frames arrive in order.
         if self.state.is_some_and(|s| s.time_ns > frame.time_ns) {
-            return;
+            return FlowVerdict::NotMeasured;
         }
         let r = frame.world_from_body;
         let carried = self
             .state
             .map(|s| s.propagated(samples, frame.time_ns, self.integrate_acceleration));
         let centroid = frame.centroid_q.map(|q| r.transform_vector(&q));
-        let flow = frame.flow_w_per_s.map(|w| r.transform_vector(&w));
+        let mut flow = frame.flow_w_per_s.map(|w| r.transform_vector(&w));
+        let mut verdict = match (flow, carried.is_some() || centroid.is_some()) {
+            (Some(_), true) => FlowVerdict::Accepted,
+            _ => FlowVerdict::NotMeasured,
+        };
+        if let (Some(gate), Some(measured), Some(carried)) = (self.flow_gate, flow, carried)
+            && let Some(accepted_ns) = carried.flow_measured_ns
+        {
+            let since_s = frame.time_ns.saturating_sub(accepted_ns) as f64 * 1e-9;
+            if !gate.admits(&carried.flow_in_world_per_s, &measured, since_s) {
+                flow = None;
+                verdict = FlowVerdict::Rejected;
+            }
+        }
         self.state = match (carried, centroid) {
             (None, None) => None,
             (None, Some(c)) => Some(TrackedFeatures {
@@ -232,6 +307,7 @@ impl FeatureTracker {
                 },
             }),
         };
+        verdict
     }
 }
 
@@ -371,5 +447,81 @@ mod tests {
         let truth = Flight::features(t + 0.1).measurement();
         assert!(relative_error(state.measurement().centroid_q, truth.centroid_q) < 1e-12);
         assert_eq!(state.centroid_measured_ns, truth.time_ns);
+    }
+
+    #[test]
+    fn the_gate_keeps_the_carried_flow_against_a_flow_no_motion_explains() {
+        let frame_at = |t: f64, flow_error: Vector3<f64>| {
+            let truth = Flight::features(t).measurement();
+            FrameFeatures {
+                time_ns: truth.time_ns,
+                world_from_body: Flight::attitude(t),
+                centroid_q: Some(truth.centroid_q),
+                flow_w_per_s: Some(truth.flow_w_per_s + flow_error),
+                height_m: truth.height_m,
+            }
+        };
+        let samples = Flight::samples(0.0, 3.0);
+        let gate = FlowGate::default();
+        let mut tracker = FeatureTracker::new(true).with_flow_gate(Some(gate));
+        let mut ungated = FeatureTracker::new(true);
+        // The first flow is taken as measured, however wrong: there is nothing to check it by.
+        let garbage = Vector3::new(3.0, 0.0, -1.0);
+        assert_eq!(
+            FeatureTracker::new(true)
+                .with_flow_gate(Some(gate))
+                .update(&frame_at(0.0, garbage), &[]),
+            FlowVerdict::Accepted
+        );
+        let zero = Vector3::zeros();
+        assert_eq!(
+            tracker.update(&frame_at(0.0, zero), &[]),
+            FlowVerdict::Accepted
+        );
+        ungated.update(&frame_at(0.0, zero), &[]);
+        // A small error passes; a garbage flow (off by 3.2 1/s against an allowance of about
+        // 0.7 1/s) does not, and the carried flow stays on the truth.
+        let small = Vector3::new(0.2, -0.1, 0.1);
+        assert_eq!(
+            tracker.update(&frame_at(1.0 / 30.0, small), &samples),
+            FlowVerdict::Accepted
+        );
+        ungated.update(&frame_at(1.0 / 30.0, small), &samples);
+        for k in 2..=4 {
+            let t = k as f64 / 30.0;
+            assert_eq!(
+                tracker.update(&frame_at(t, garbage), &samples),
+                FlowVerdict::Rejected
+            );
+            ungated.update(&frame_at(t, garbage), &samples);
+        }
+        let truth = Flight::features(4.0 / 30.0).measurement().flow_w_per_s;
+        let gated_w = tracker.state().unwrap().measurement().flow_w_per_s;
+        let ungated_w = ungated.state().unwrap().measurement().flow_w_per_s;
+        // Off by no more than the small error it last accepted.
+        assert!(
+            (gated_w - truth).norm() < 1.1 * small.norm(),
+            "{gated_w} vs {truth}"
+        );
+        assert!((ungated_w - truth).norm() > 3.0);
+        // The rejected frames still measured q.
+        assert_eq!(
+            tracker.state().unwrap().centroid_measured_ns,
+            Flight::features(4.0 / 30.0).time_ns
+        );
+        // The allowance grows with the time since the last accepted flow: the same garbage
+        // passes once the carried flow is about (3.2 − 0.5 − 0.5|w|)/1 s old.
+        let verdicts: Vec<FlowVerdict> = (5..=90)
+            .map(|k| tracker.update(&frame_at(k as f64 / 30.0, garbage), &samples))
+            .collect();
+        let first = verdicts
+            .iter()
+            .position(|v| *v == FlowVerdict::Accepted)
+            .unwrap();
+        let accepted_after_s = (first + 5 - 1) as f64 / 30.0;
+        assert!(
+            (1.5..3.0).contains(&accepted_after_s),
+            "accepted after {accepted_after_s} s"
+        );
     }
 }

@@ -8,6 +8,7 @@
 //! latency_jitter_ms = 0.0    # plus a uniform random extra in [0, jitter]
 //! imu_time_offset_ms = 0.0   # the frames' timestamps minus the IMU clock's
 //! compensation = "imu"       # none | gyro | imu: carry it to the control time
+//! flow_gate = true           # reject a W the carried flow cannot explain (camera, sensors)
 //! estimator = "wls"          # wls | annulus (camera)
 //! derotation = true          # subtract the gyro's rotation from the flow (camera)
 //! points = 300               # flow points per frame (camera)
@@ -40,6 +41,7 @@
 
 use serde::Deserialize;
 
+use deckland_ibvs::FlowGate;
 use deckland_vision::flow::FlowEstimator;
 
 use crate::imu::{ImuSpec, Vibration};
@@ -78,6 +80,7 @@ pub(crate) struct RawMeasurement {
     latency_jitter_ms: f64,
     imu_time_offset_ms: f64,
     compensation: RawCompensation,
+    flow_gate: bool,
     estimator: RawEstimator,
     derotation: bool,
     points: i64,
@@ -101,6 +104,7 @@ impl Default for RawMeasurement {
             latency_jitter_ms: 0.0,
             imu_time_offset_ms: 0.0,
             compensation: RawCompensation::Imu,
+            flow_gate: true,
             estimator: RawEstimator::Wls,
             derotation: true,
             points: 300,
@@ -131,6 +135,8 @@ pub struct MeasurementTiming {
     pub imu_time_offset_ns: i64,
     /// Whether the measurement is carried forward to the control time with the IMU.
     pub compensation: Compensation,
+    /// The innovation gate on each measured `W`, if any.
+    pub flow_gate: Option<FlowGate>,
     /// A downward rangefinder's noise (m, standard deviation), when the vehicle has one: it
     /// gives the height for the touchdown cut, read at each outer-loop tick.
     pub range_noise_m: Option<f64>,
@@ -267,6 +273,7 @@ pub(crate) fn validate_measurement(
                 RawCompensation::Gyro => Compensation::Gyro,
                 RawCompensation::Imu => Compensation::Imu,
             },
+            flow_gate: m.flow_gate.then(FlowGate::default),
         })
     };
     Ok(match m.source {

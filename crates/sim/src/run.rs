@@ -136,6 +136,8 @@ pub struct MissionEvents {
     pub reacquired_count: u32,
     /// Time spent in the target-lost phase (s).
     pub target_lost_s: f64,
+    /// Measured flows rejected by the tracker's gate (camera and sensors runs).
+    pub flow_rejected_count: u32,
 }
 
 impl RunResult {
@@ -617,6 +619,11 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
             && t.horizontal_speed_mps <= scenario.limits.max_horizontal_speed_mps
             && t.lateral_error_m <= scenario.limits.max_lateral_error_m
     });
+    events.flow_rejected_count = match &source {
+        Source::Camera(camera) => camera.flow_rejected_count(),
+        Source::Sensors(sensors) => sensors.flow_rejected_count(),
+        _ => 0,
+    };
     let (frames, pipeline_times) = match source {
         Source::Camera(camera) => (camera.frames, camera.times),
         _ => (Vec::new(), PipelineTimes::default()),

@@ -16,7 +16,9 @@ use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use deckland_ibvs::{FeatureTracker, FrameFeatures, InertialSample, VisualMeasurement};
+use deckland_ibvs::{
+    FeatureTracker, FlowVerdict, FrameFeatures, InertialSample, VisualMeasurement,
+};
 use deckland_vision::camera::CameraMount;
 use deckland_vision::image::RgbImageRef;
 use deckland_vision::perception::{ImuState, Perception, PerceptionConfig};
@@ -105,6 +107,8 @@ pub(crate) struct DelayedFeatures {
     frames_with_target: u32,
     /// When the newest frame that measured `q` was delivered (ns).
     centroid_delivered_ns: Option<u64>,
+    /// Measured flows the tracker's gate rejected.
+    flow_rejected_count: u32,
 }
 
 impl DelayedFeatures {
@@ -113,11 +117,18 @@ impl DelayedFeatures {
             timing,
             latency_rng,
             pending: VecDeque::new(),
-            tracker: FeatureTracker::new(timing.compensation == Compensation::Imu),
+            tracker: FeatureTracker::new(timing.compensation == Compensation::Imu)
+                .with_flow_gate(timing.flow_gate),
             last_available_ns: 0,
             frames_with_target: 0,
             centroid_delivered_ns: None,
+            flow_rejected_count: 0,
         }
+    }
+
+    /// Measured flows the tracker's gate has rejected so far.
+    pub(crate) fn flow_rejected_count(&self) -> u32 {
+        self.flow_rejected_count
     }
 
     /// Delivered frames in a row that measured `q`: what the flight computer has seen so far.
@@ -150,7 +161,9 @@ impl DelayedFeatures {
                 break;
             }
             self.pending.pop_front();
-            self.tracker.update(&features, imu.samples());
+            if self.tracker.update(&features, imu.samples()) == FlowVerdict::Rejected {
+                self.flow_rejected_count += 1;
+            }
             if features.centroid_q.is_some() {
                 self.frames_with_target += 1;
                 self.centroid_delivered_ns = Some(available);
@@ -286,6 +299,11 @@ impl CameraSource {
     /// Delivered frames in a row that measured `q`.
     pub(crate) fn frames_with_target(&self) -> u32 {
         self.delayed.frames_with_target()
+    }
+
+    /// Measured flows the tracker's gate has rejected so far.
+    pub(crate) fn flow_rejected_count(&self) -> u32 {
+        self.delayed.flow_rejected_count()
     }
 
     /// Takes a frame if one is due at `truth.time_ns`, and measures the frames whose stamps the
@@ -426,6 +444,11 @@ impl SensorSource {
     /// Delivered fixes in a row (all of them: a fix always measures `q`).
     pub(crate) fn frames_with_target(&self) -> u32 {
         self.delayed.frames_with_target()
+    }
+
+    /// Fixes whose flow the tracker's gate rejected so far.
+    pub(crate) fn flow_rejected_count(&self) -> u32 {
+        self.delayed.flow_rejected_count()
     }
 
     pub(crate) fn on_physics_tick(&mut self, truth: &TruthSnapshot, imu: &ImuHistory) {

@@ -53,6 +53,8 @@ fn assert_vision_landing(name: &str) {
     assert!(vision.frames_with_q > vision.frames / 2);
     assert!(vision.centroid_q.unwrap().rms_relative_to_peak < 0.005);
     assert!(vision.flow_w_per_s.unwrap().rms < 0.01);
+    // Over the deck the flow gate never fires.
+    assert_eq!(result.events.flow_rejected_count, 0);
 }
 
 #[test]
@@ -191,6 +193,37 @@ fn losing_the_target_aborts_or_holds_as_the_scenario_says() {
     assert_eq!(at(900).phase, "target-lost");
     let climb = at(0).down_m - at(900).down_m;
     assert!((climb - 2.0).abs() < 0.15, "climbed {climb} m in 6 s");
+}
+
+#[test]
+fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
+    // The deck steps to 4 m/s: it leaves the view, comes back at the edge while the vehicle
+    // brakes hard and tilts, and leaves again. The flow of a view that is mostly sea is off by
+    // several 1/s; taken as W, the law's commands flip the vehicle into the water.
+    let runaway_with_gate = |gate: bool| {
+        run(&scenario(
+            "paper-centroid",
+            &[
+                "duration_s=4",
+                "deck.velocity_mps=[4.0, 0.0, 0.0]",
+                "mission.target_lost_after_s=0.5",
+                &format!("measurement.flow_gate={gate}"),
+            ],
+        ))
+        .unwrap()
+    };
+    let gated = runaway_with_gate(true);
+    assert_eq!(gated.outcome, LandingOutcome::Timeout);
+    assert!(gated.events.flow_rejected_count > 0);
+    assert!(gated.events.reacquired_count >= 1);
+    assert!(
+        gated.min_height_before_touchdown_m > 4.0,
+        "{}",
+        gated.min_height_before_touchdown_m
+    );
+    let ungated = runaway_with_gate(false);
+    assert_eq!(ungated.outcome, LandingOutcome::Collision);
+    assert_eq!(ungated.events.flow_rejected_count, 0);
 }
 
 #[test]
