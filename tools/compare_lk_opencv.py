@@ -4,7 +4,9 @@
 Renders a landing with camera frames (`deckland land --frames`), runs `deckland perceive` on
 that recording with its point tracks written out, then runs OpenCV's tracker on the same frames
 from the same points with the same parameters (21x21 window, 3 levels = maxLevel 2, 30
-iterations, epsilon 0.01 px, minEigThreshold 1e-4), one thread, and compares.
+iterations, epsilon 0.01 px, minEigThreshold 1e-4), one thread, and compares. deckland stops
+its coarser levels at 0.1 px and starts each track at its IMU-predicted position; OpenCV starts
+at the point itself.
 
 Prints the median and 95th percentile of |ours - OpenCV| over points both trackers kept, and the
 per-frame times: deckland's whole pipeline (grey conversion, pyramid, point selection, LK,
@@ -45,7 +47,8 @@ def main():
     parser.add_argument("--scenario", default="default")
     parser.add_argument("--noise", type=float, default=0.005, help="render.noise_std of the frames")
     parser.add_argument("--work", help="working directory (default: a temporary one)")
-    parser.add_argument("--max-frames", type=int, default=300, help="frame pairs compared")
+    parser.add_argument("--max-frames", type=int, default=None,
+                        help="frame pairs compared (default: all of them, the frames deckland's time covers)")
     parser.add_argument("--max-median-px", type=float, default=0.05)
     parser.add_argument("--min-speedup", type=float, default=None)
     args = parser.parse_args()
@@ -80,7 +83,8 @@ def main():
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
     differences, opencv_s, pairs, both, ours_only, theirs_only = [], 0.0, 0, 0, 0, 0
     previous = gray(frames[0][1])
-    for t_s, path in frames[1 : args.max_frames + 1]:
+    last = len(frames) if args.max_frames is None else args.max_frames + 1
+    for t_s, path in frames[1:last]:
         current = gray(path)
         rows = tracks.get(t_s, [])
         if rows:

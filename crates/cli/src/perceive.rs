@@ -56,6 +56,10 @@ pub struct PerceiveArgs {
     /// Leave the rotation in the flow (for comparison): no gyro derotation.
     #[arg(long)]
     no_derotation: bool,
+    /// Start each point's track where it was, not where the gyro and the last W carry it (for
+    /// comparison with trackers that have no IMU; the results agree, in more iterations).
+    #[arg(long)]
+    no_track_prediction: bool,
     /// Also write every frame's tracks (t_s, previous and current pixel, status) to this CSV.
     #[arg(long, value_name = "FILE")]
     tracks: Option<PathBuf>,
@@ -321,6 +325,7 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
             EstimatorArg::Annulus => FlowEstimator::Annulus,
         },
         derotate: !args.no_derotation,
+        predict_tracks: !args.no_track_prediction,
         ..PerceptionConfig::default()
     };
     // The annulus integral has no outlier rejection: bad tracks go by the forward–backward check.

@@ -13,6 +13,7 @@
 //! derotation = true          # subtract the gyro's rotation from the flow (camera)
 //! points = 300               # flow points per frame (camera)
 //! pyramid_levels = 3         # Lucas–Kanade pyramid levels (camera)
+//! predict_tracks = true      # start each track where the gyro and the last W carry it (camera)
 //! compare_without_derotation = false  # also measure W without derotation, for the summary
 //! gps_hz = 10                # GPS fix rate (sensors)
 //! gps_position_noise_m = 0.05
@@ -85,6 +86,7 @@ pub(crate) struct RawMeasurement {
     derotation: bool,
     points: i64,
     pyramid_levels: i64,
+    predict_tracks: bool,
     compare_without_derotation: bool,
     gps_hz: i64,
     gps_position_noise_m: f64,
@@ -112,6 +114,7 @@ impl Default for RawMeasurement {
             // motion, but lose points in the jolt of a manoeuvre's start (paper-derotation's
             // first frames give W off by 2 1/s with two).
             pyramid_levels: 3,
+            predict_tracks: true,
             compare_without_derotation: false,
             gps_hz: 10,
             // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.
@@ -169,6 +172,8 @@ pub struct CameraPipelineSpec {
     pub points: usize,
     /// Pyramid levels of the Lucas–Kanade tracker (1 = the full image only).
     pub pyramid_levels: usize,
+    /// Start each Lucas–Kanade track at the point's predicted position.
+    pub predict_tracks: bool,
     /// Also measure `W` without derotation (reported in the summary only).
     pub compare_without_derotation: bool,
 }
@@ -363,6 +368,7 @@ pub(crate) fn validate_measurement(
                     derotation: m.derotation,
                     points: m.points as usize,
                     pyramid_levels: m.pyramid_levels as usize,
+                    predict_tracks: m.predict_tracks,
                     compare_without_derotation: m.compare_without_derotation,
                 },
                 timing: timing()?,

@@ -269,6 +269,7 @@ impl CameraSource {
         };
         config.selection.count = pipeline.points;
         config.lk.levels = pipeline.pyramid_levels;
+        config.predict_tracks = pipeline.predict_tracks;
         let camera = *renderer.model();
         let without_derotation = pipeline.compare_without_derotation.then(|| {
             Perception::new(

@@ -198,9 +198,10 @@ fn losing_the_target_aborts_or_holds_as_the_scenario_says() {
 #[test]
 fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
     // The deck steps to 4 m/s: it leaves the view, comes back at the edge while the vehicle
-    // brakes hard and tilts, and leaves again. The flow of a view that is mostly sea is off by
-    // several 1/s; taken as W, the law's commands flip the vehicle into the water.
-    let runaway_with_gate = |gate: bool| {
+    // brakes hard and pitches, and leaves again. Tracks started where the points were (no
+    // prediction) lose their points in the pitching, and the flow is off by several 1/s;
+    // taken as W, the law's commands flip the vehicle into the water.
+    let runaway = |gate: bool, predict: bool| {
         run(&scenario(
             "paper-centroid",
             &[
@@ -208,11 +209,15 @@ fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
                 "deck.velocity_mps=[4.0, 0.0, 0.0]",
                 "mission.target_lost_after_s=0.5",
                 &format!("measurement.flow_gate={gate}"),
+                &format!("measurement.predict_tracks={predict}"),
             ],
         ))
         .unwrap()
     };
-    let gated = runaway_with_gate(true);
+    let ungated = runaway(false, false);
+    assert_eq!(ungated.outcome, LandingOutcome::Collision);
+    assert_eq!(ungated.events.flow_rejected_count, 0);
+    let gated = runaway(true, false);
     assert_eq!(gated.outcome, LandingOutcome::Timeout);
     assert!(gated.events.flow_rejected_count > 0);
     assert!(gated.events.reacquired_count >= 1);
@@ -221,9 +226,17 @@ fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
         "{}",
         gated.min_height_before_touchdown_m
     );
-    let ungated = runaway_with_gate(false);
-    assert_eq!(ungated.outcome, LandingOutcome::Collision);
-    assert_eq!(ungated.events.flow_rejected_count, 0);
+    // Predicted tracks (the default) follow the pitching: the flow stays within the gate
+    // (off only by the sea's drift once the deck is gone) and the vehicle holds, gate or not.
+    let predicted = runaway(false, true);
+    assert_eq!(predicted.outcome, LandingOutcome::Timeout);
+    assert!(predicted.min_height_before_touchdown_m > 4.0);
+    let worst_w_error = predicted
+        .frames
+        .iter()
+        .filter_map(|f| Some((f.flow_w_per_s? - f.true_flow_w_per_s).norm()))
+        .fold(0.0, f64::max);
+    assert!(worst_w_error < 1.5, "W off by {worst_w_error} 1/s");
 }
 
 #[test]

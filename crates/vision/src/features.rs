@@ -12,6 +12,7 @@
 use nalgebra::{Point2, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
+use crate::image::Plane;
 use crate::pyramid::Pyramid;
 
 /// Point selection settings.
@@ -119,40 +120,79 @@ impl AnnulusGrid {
 #[derive(Debug, Clone, Default)]
 pub struct SelectionScratch {
     in_annulus: Vec<bool>,
+    strengths: Vec<f32>,
+    tensor: [TensorRow; 3],
+    gx: Vec<f32>,
+    gy: Vec<f32>,
     offers: Vec<(f32, Point2<f32>)>,
 }
 
-/// Smallest eigenvalue of the structure tensor summed over a 3 × 3 window of level-1 gradients
-/// centred on `(u, v)` (level-1 pixels, inside the image by at least one pixel).
-fn corner_strength(pyramid: &Pyramid, u: usize, v: usize) -> f32 {
-    let level = pyramid.level(1);
-    // The 5 × 5 block around (u, v), border replicated: the nine Scharr gradients of the 3 × 3
-    // window come from it.
+/// One level-1 row of the structure tensor: the products of Scharr's gradients, each summed
+/// with its two neighbours in the row (valid at columns `1..w − 1`).
+#[derive(Debug, Clone, Default)]
+struct TensorRow {
+    xx: Vec<f32>,
+    xy: Vec<f32>,
+    yy: Vec<f32>,
+}
+
+/// Fills `out` for row `v` of `level` (border replicated); `gx` and `gy` are scratch.
+fn tensor_row(level: &Plane, v: usize, gx: &mut Vec<f32>, gy: &mut Vec<f32>, out: &mut TensorRow) {
     let (w, h) = (level.width(), level.height());
-    let mut block = [[0.0f32; 5]; 5];
-    for (dy, row) in block.iter_mut().enumerate() {
-        let y = (v + dy).saturating_sub(2).min(h - 1);
-        let samples = level.row(y);
-        for (dx, value) in row.iter_mut().enumerate() {
-            *value = samples[(u + dx).saturating_sub(2).min(w - 1)];
-        }
-    }
+    let (up, mid, down) = (
+        level.row(v.saturating_sub(1)),
+        level.row(v),
+        level.row((v + 1).min(h - 1)),
+    );
     let scale = 1.0 / 32.0;
-    let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
-    for y in 1..4 {
-        let (up, mid, down) = (&block[y - 1], &block[y], &block[y + 1]);
-        for x in 1..4 {
-            let (l, r) = (x - 1, x + 1);
-            let gx = scale
-                * (3.0 * (up[r] - up[l]) + 10.0 * (mid[r] - mid[l]) + 3.0 * (down[r] - down[l]));
-            let gy = scale
-                * (3.0 * (down[l] - up[l]) + 10.0 * (down[x] - up[x]) + 3.0 * (down[r] - up[r]));
-            a += gx * gx;
-            b += gx * gy;
-            c += gy * gy;
+    gx.resize(w, 0.0);
+    gy.resize(w, 0.0);
+    // Interior columns on zipped slices (no bounds checks), so the loop vectorises.
+    if w >= 3 {
+        let left = up.iter().zip(mid).zip(down);
+        let centre = up[1..].iter().zip(&down[1..]);
+        let right = up[2..].iter().zip(&mid[2..]).zip(&down[2..]);
+        let taps = left.zip(centre).zip(right);
+        for ((gx, gy), ((((ul, ml), dl), (uc, dc)), ((ur, mr), dr))) in
+            gx[1..w - 1].iter_mut().zip(&mut gy[1..w - 1]).zip(taps)
+        {
+            *gx = scale * (3.0 * (ur - ul) + 10.0 * (mr - ml) + 3.0 * (dr - dl));
+            *gy = scale * (3.0 * (dl - ul) + 10.0 * (dc - uc) + 3.0 * (dr - ur));
         }
     }
-    // Per window pixel, so the threshold does not depend on the window.
+    // The end columns, their outer neighbour replicated.
+    for x in [0, w - 1] {
+        let (l, r) = (x.saturating_sub(1), (x + 1).min(w - 1));
+        gx[x] =
+            scale * (3.0 * (up[r] - up[l]) + 10.0 * (mid[r] - mid[l]) + 3.0 * (down[r] - down[l]));
+        gy[x] =
+            scale * (3.0 * (down[l] - up[l]) + 10.0 * (down[x] - up[x]) + 3.0 * (down[r] - up[r]));
+    }
+    for values in [&mut out.xx, &mut out.xy, &mut out.yy] {
+        values.resize(w, 0.0);
+    }
+    if w >= 3 {
+        let gxs = gx.iter().zip(&gx[1..]).zip(&gx[2..]);
+        let gys = gy.iter().zip(&gy[1..]).zip(&gy[2..]);
+        for (((xx, xy), yy), (((a0, a1), a2), ((b0, b1), b2))) in out.xx[1..w - 1]
+            .iter_mut()
+            .zip(&mut out.xy[1..w - 1])
+            .zip(&mut out.yy[1..w - 1])
+            .zip(gxs.zip(gys))
+        {
+            *xx = a0 * a0 + a1 * a1 + a2 * a2;
+            *xy = a0 * b0 + a1 * b1 + a2 * b2;
+            *yy = b0 * b0 + b1 * b1 + b2 * b2;
+        }
+    }
+}
+
+/// Smallest eigenvalue of the structure tensor summed over the 3 × 3 window at column `u` of
+/// three consecutive rows, per window pixel (so the threshold does not depend on the window).
+fn corner_strength(rows: &[TensorRow; 3], u: usize) -> f32 {
+    let a = rows[0].xx[u] + rows[1].xx[u] + rows[2].xx[u];
+    let b = rows[0].xy[u] + rows[1].xy[u] + rows[2].xy[u];
+    let c = rows[0].yy[u] + rows[1].yy[u] + rows[2].yy[u];
     0.5 * (a + c - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / 9.0
 }
 
@@ -190,27 +230,44 @@ pub fn select_points(
     let level1 = pyramid.level(1);
     let (w1, h1) = (level1.width(), level1.height());
     let half_step = grid.step_px / 2;
+    // Each node's strength at its level-1 pixel (NaN: not a candidate), row by row of nodes:
+    // the tensor rows around a node row are computed once, whole.
+    scratch.strengths.clear();
+    scratch.strengths.resize(grid.rows * grid.columns, f32::NAN);
+    for r in 0..grid.rows {
+        let nodes = r * grid.columns..(r + 1) * grid.columns;
+        let v = (r * grid.step_px + half_step) / 2;
+        if v < 1 || v + 1 >= h1 || !scratch.in_annulus[nodes.clone()].contains(&true) {
+            continue;
+        }
+        for (k, row) in scratch.tensor.iter_mut().enumerate() {
+            tensor_row(level1, v + k - 1, &mut scratch.gx, &mut scratch.gy, row);
+        }
+        for (c, node) in nodes.enumerate() {
+            let u = (c * grid.step_px + half_step) / 2;
+            if scratch.in_annulus[node] && u >= 1 && u + 1 < w1 {
+                scratch.strengths[node] = corner_strength(&scratch.tensor, u);
+            }
+        }
+    }
     scratch.offers.clear();
     for cell_row in (0..grid.rows).step_by(cell) {
         for cell_column in (0..grid.columns).step_by(cell) {
+            // The strongest node of the cell (cells hold several nodes, so each cell still
+            // chooses among several candidates).
             let mut best: Option<(f32, Point2<f32>)> = None;
             for r in cell_row..(cell_row + cell).min(grid.rows) {
                 for c in cell_column..(cell_column + cell).min(grid.columns) {
-                    if !scratch.in_annulus[r * grid.columns + c] {
+                    let strength = scratch.strengths[r * grid.columns + c];
+                    if strength.is_nan() {
                         continue;
                     }
-                    // The node itself, as a level-1 pixel (cells hold several nodes, so each
-                    // cell still chooses among several candidates).
-                    let (u0, v0) = (c * grid.step_px, r * grid.step_px);
-                    for (du, dv) in [(half_step, half_step)] {
-                        let (u, v) = ((u0 + du) / 2, (v0 + dv) / 2);
-                        if u < 1 || v < 1 || u + 1 >= w1 || v + 1 >= h1 {
-                            continue;
-                        }
-                        let strength = corner_strength(pyramid, u, v);
-                        if best.is_none_or(|(s, _)| strength > s) {
-                            best = Some((strength, Point2::new(2.0 * u as f32, 2.0 * v as f32)));
-                        }
+                    let (u, v) = (
+                        (c * grid.step_px + half_step) / 2,
+                        (r * grid.step_px + half_step) / 2,
+                    );
+                    if best.is_none_or(|(s, _)| strength > s) {
+                        best = Some((strength, Point2::new(2.0 * u as f32, 2.0 * v as f32)));
                     }
                 }
             }

@@ -27,11 +27,19 @@ pub struct RgbImageRef<'a> {
 }
 
 /// An owned single-channel `f32` image.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default)]
 pub struct Plane {
     width: usize,
     height: usize,
+    /// At least `width × height` samples: the buffer keeps its largest size, so a plane
+    /// resized back and forth (a pyramid's scratch, level after level) is not re-zeroed.
     data: Vec<f32>,
+}
+
+impl PartialEq for Plane {
+    fn eq(&self, other: &Self) -> bool {
+        self.width == other.width && self.height == other.height && self.data() == other.data()
+    }
 }
 
 impl Plane {
@@ -47,7 +55,7 @@ impl Plane {
 
     /// The samples, row-major.
     pub fn data(&self) -> &[f32] {
-        &self.data
+        &self.data[..self.width * self.height]
     }
 
     /// Row `v`.
@@ -59,12 +67,14 @@ impl Plane {
     pub fn resize(&mut self, width: usize, height: usize) {
         self.width = width;
         self.height = height;
-        self.data.resize(width * height, 0.0);
+        if self.data.len() < width * height {
+            self.data.resize(width * height, 0.0);
+        }
     }
 
     /// Mutable samples, row-major.
     pub fn data_mut(&mut self) -> &mut [f32] {
-        &mut self.data
+        &mut self.data[..self.width * self.height]
     }
 
     /// The sample at `(u, v)` with coordinates clamped to the image (replicated border).

@@ -31,6 +31,9 @@ pub struct LkParams {
     pub max_iterations: usize,
     /// Stop when a step is shorter than this (px).
     pub epsilon_px: f32,
+    /// The same, on the coarser levels (their px): their answer only seeds the next level,
+    /// which starts within this of its own and refines to `epsilon_px` on the frame itself.
+    pub coarse_epsilon_px: f32,
     /// Smallest eigenvalue of `G` divided by the window's pixel count, in (grey levels / px)²,
     /// below which a point is rejected. 0.1 corresponds to OpenCV's `minEigThreshold = 1e-4`.
     pub min_eigenvalue: f32,
@@ -46,6 +49,7 @@ impl Default for LkParams {
             levels: 3,
             max_iterations: 30,
             epsilon_px: 0.01,
+            coarse_epsilon_px: 0.1,
             min_eigenvalue: 0.1,
             forward_backward_px: None,
         }
@@ -540,7 +544,12 @@ fn track_one_way(
                     (a12 * bu - a11 * bv) * inverse_det,
                 );
                 estimate += step;
-                if step.norm_squared() <= params.epsilon_px * params.epsilon_px {
+                let epsilon = if level == 0 {
+                    params.epsilon_px
+                } else {
+                    params.coarse_epsilon_px
+                };
+                if step.norm_squared() <= epsilon * epsilon {
                     break;
                 }
                 // An estimate bouncing between two positions: settle halfway.

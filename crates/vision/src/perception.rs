@@ -34,6 +34,10 @@ pub struct PerceptionConfig {
     pub min_tracked_points: usize,
     /// Side of the red square (m), for the height from its apparent size.
     pub square_side_m: f64,
+    /// Start each track where the gyro's rotation and the previous frame's `W` carry the point,
+    /// instead of where it was: Lucas–Kanade then starts near its answer and needs fewer
+    /// iterations, and a sharp turn between frames does not outrun the pyramid.
+    pub predict_tracks: bool,
 }
 
 impl Default for PerceptionConfig {
@@ -47,6 +51,7 @@ impl Default for PerceptionConfig {
             min_tracked_points: 12,
             // The paper's target.
             square_side_m: 1.0,
+            predict_tracks: true,
         }
     }
 }
@@ -122,6 +127,8 @@ struct SecondHalf {
 struct PreviousFrame {
     t_s: f64,
     eta_in_body: Vector3<f64>,
+    /// `W` measured at that frame (its body axes), if any.
+    flow_w_in_body_per_s: Option<Vector3<f64>>,
 }
 
 /// The pipeline with its buffers: one per camera stream.
@@ -138,6 +145,8 @@ pub struct Perception {
     points: Vec<Point2<f32>>,
     tracked: Vec<Point2<f32>>,
     status: Vec<TrackStatus>,
+    /// Where each point is predicted in this frame (the tracks' starts).
+    predicted: Vec<Point2<f32>>,
     /// Buffers for the second half of the points, tracked on another thread.
     second_half: SecondHalf,
     pairs: Vec<BearingPair>,
@@ -163,6 +172,7 @@ impl Perception {
             points: Vec::new(),
             tracked: Vec::new(),
             status: Vec::new(),
+            predicted: Vec::new(),
             second_half: SecondHalf::default(),
             pairs: Vec::new(),
             lk_scratch: LkScratch::default(),
@@ -226,6 +236,7 @@ impl Perception {
             points,
             tracked,
             status,
+            predicted,
             second_half,
             pairs,
             lk_scratch,
@@ -300,8 +311,30 @@ impl Perception {
                 Err(Missing::FirstFrame)
             }
             Some(previous) => {
+                let interval_s = t_s - previous.t_s;
+                predicted.clear();
+                if config.predict_tracks {
+                    predicted.extend(points.iter().map(|a| {
+                        predict_track(
+                            camera,
+                            mount,
+                            grid,
+                            a,
+                            &imu.gyro_mean_in_body_radps,
+                            previous.flow_w_in_body_per_s.as_ref(),
+                            &eta,
+                            interval_s,
+                        )
+                    }));
+                }
                 let half = points.len() / 2;
                 let (first, second) = points.split_at(half);
+                let (first_start, second_start) = if predicted.is_empty() {
+                    (None, None)
+                } else {
+                    let (a, b) = predicted.split_at(half);
+                    (Some(a), Some(b))
+                };
                 let SecondHalf {
                     tracked: tracked_second,
                     status: status_second,
@@ -310,7 +343,14 @@ impl Perception {
                 rayon::join(
                     || {
                         track(
-                            &config.lk, before, after, first, None, tracked, status, lk_scratch,
+                            &config.lk,
+                            before,
+                            after,
+                            first,
+                            first_start,
+                            tracked,
+                            status,
+                            lk_scratch,
                         )
                     },
                     || {
@@ -319,7 +359,7 @@ impl Perception {
                             before,
                             after,
                             second,
-                            None,
+                            second_start,
                             tracked_second,
                             status_second,
                             scratch_second,
@@ -345,7 +385,7 @@ impl Perception {
                 }
                 points_tracked = pairs.len();
                 let context = FlowContext {
-                    interval_s: t_s - previous.t_s,
+                    interval_s,
                     eta_in_body: (previous.eta_in_body + eta).normalize(),
                     gyro_in_body_radps: config.derotate.then_some(imu.gyro_mean_in_body_radps),
                     inner_rad: config.selection.inner_rad,
@@ -367,6 +407,7 @@ impl Perception {
         self.previous = Some(PreviousFrame {
             t_s,
             eta_in_body: eta,
+            flow_w_in_body_per_s: w.ok(),
         });
         Ok(FrameMeasurement {
             t_s,
@@ -379,6 +420,52 @@ impl Perception {
             corners_px,
             estimator: self.config.estimator,
         })
+    }
+}
+
+/// Where the deck point seen at `pixel` in the previous frame should be in this one: its bearing
+/// turned by the body's rotation over the interval (`ḃ = −Ω × b`) and moved by the previous
+/// frame's flow (`−cos θ π_b W`, the translational part of the same kinematics). `pixel` itself
+/// when the prediction leaves the image or moves implausibly far (more than 200 px).
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one point's kinematics and the camera"
+)]
+fn predict_track(
+    camera: &CameraModel,
+    mount: &CameraMount,
+    grid: &AnnulusGrid,
+    pixel: &Point2<f32>,
+    gyro_in_body_radps: &Vector3<f64>,
+    flow_w_in_body_per_s: Option<&Vector3<f64>>,
+    eta_in_body: &Vector3<f64>,
+    interval_s: f64,
+) -> Point2<f32> {
+    if !(interval_s > 0.0 && interval_s < 1.0) {
+        return *pixel;
+    }
+    let bearing = grid.node_ray(pixel).or_else(|| {
+        camera
+            .pixel_to_ray(&Point2::new(f64::from(pixel.x), f64::from(pixel.y)))
+            .map(|ray| mount.direction_in_body(&ray))
+    });
+    let Some(bearing) = bearing else {
+        return *pixel;
+    };
+    let mut moved = UnitQuaternion::from_scaled_axis(-gyro_in_body_radps * interval_s) * bearing;
+    if let Some(w) = flow_w_in_body_per_s {
+        let projected = w - moved * moved.dot(w);
+        moved -= projected * (eta_in_body.dot(&moved) * interval_s);
+    }
+    let direction_in_camera = mount.camera_from_body * moved;
+    match camera.project(&direction_in_camera) {
+        Some(p)
+            if camera.contains(&p)
+                && (p.x - f64::from(pixel.x)).hypot(p.y - f64::from(pixel.y)) < 200.0 =>
+        {
+            Point2::new(p.x as f32, p.y as f32)
+        }
+        _ => *pixel,
     }
 }
 

@@ -96,33 +96,24 @@ fn downsample(finer: &Plane, coarser: &mut Plane, rows: &mut Plane) {
     }
     coarser.resize(cw, ch);
     let scale = 1.0 / 256.0;
-    let mut filtered = vec![0.0f32; w];
     for cv in 0..ch {
         let row = &rows.data()[cv * w..(cv + 1) * w];
-        // The horizontal blur at every column (contiguous, so it vectorises), then every
-        // second one; the two columns at each edge reflect.
-        if w >= 5 {
-            let taps = row[..w - 4]
-                .iter()
-                .zip(&row[1..])
-                .zip(&row[2..])
-                .zip(&row[3..])
-                .zip(&row[4..]);
-            for (f, ((((a, b), c), d), e)) in filtered[2..w - 2].iter_mut().zip(taps) {
-                *f = a + e + 4.0 * (b + d) + 6.0 * c;
-            }
-        }
-        let at = |u: isize| row[reflect(u, w)];
         let out = &mut coarser.data_mut()[cv * cw..(cv + 1) * cw];
-        for (cu, o) in out.iter_mut().enumerate() {
-            let u = 2 * cu;
-            let sum = if u >= 2 && u + 2 < w {
-                filtered[u]
-            } else {
-                let u = u as isize;
-                at(u - 2) + at(u + 2) + 4.0 * (at(u - 1) + at(u + 1)) + 6.0 * at(u)
-            };
-            *o = sum * scale;
+        // Output `cu` is centred on column 2cu: with the row in pairs (2k, 2k + 1), its taps
+        // are pair cu − 1, pair cu and the first of pair cu + 1. Zipped pairs keep the loop
+        // free of bounds checks, so it vectorises.
+        let pairs = row.chunks_exact(2);
+        let interior = pairs.clone().zip(pairs.clone().skip(1)).zip(pairs.skip(2));
+        for (o, ((before, centre), after)) in out.iter_mut().skip(1).zip(interior) {
+            *o = scale * (before[0] + after[0] + 4.0 * (before[1] + centre[1]) + 6.0 * centre[0]);
+        }
+        // The outputs whose taps reach past an edge (the first, and the last one or two),
+        // reflected.
+        let at = |u: isize| row[reflect(u, w)];
+        let interior_end = (w / 2).saturating_sub(1).max(1);
+        for cu in std::iter::once(0).chain(interior_end..cw) {
+            let u = 2 * cu as isize;
+            out[cu] = scale * (at(u - 2) + at(u + 2) + 4.0 * (at(u - 1) + at(u + 1)) + 6.0 * at(u));
         }
     }
 }
@@ -184,6 +175,50 @@ mod tests {
                     assert!(
                         (gv - 0.5 * scale).abs() < 0.06,
                         "level {l} ({u}, {v}): {gv}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn downsampling_is_the_binomial_kernel_with_reflected_borders_at_every_pixel() {
+        // Against the 5 × 5 kernel summed directly, for even and odd sizes (the edge outputs
+        // take the reflecting path, the rest the paired one).
+        for (width, height) in [(40, 30), (33, 17), (16, 16), (21, 18)] {
+            let pixels = frame(width, height, |u, v| {
+                ((u * 37 + v * 91 + u * v) % 251) as f32
+            });
+            let mut pyramid = Pyramid::default();
+            pyramid.build(
+                &GrayImageRef {
+                    width,
+                    height,
+                    pixels: &pixels,
+                },
+                2,
+            );
+            let coarse = pyramid.level(1);
+            assert_eq!(
+                (coarse.width(), coarse.height()),
+                (width.div_ceil(2), height.div_ceil(2))
+            );
+            let taps = [1.0f32, 4.0, 6.0, 4.0, 1.0];
+            for cv in 0..coarse.height() {
+                for cu in 0..coarse.width() {
+                    let mut sum = 0.0;
+                    for (j, ty) in taps.iter().enumerate() {
+                        for (i, tx) in taps.iter().enumerate() {
+                            let u = reflect(2 * cu as isize + i as isize - 2, width);
+                            let v = reflect(2 * cv as isize + j as isize - 2, height);
+                            sum += tx * ty * f32::from(pixels[v * width + u]);
+                        }
+                    }
+                    let expected = sum / 256.0;
+                    let got = coarse.row(cv)[cu];
+                    assert!(
+                        (got - expected).abs() < 1e-3,
+                        "{width}×{height} at ({cu}, {cv}): {got} vs {expected}"
                     );
                 }
             }

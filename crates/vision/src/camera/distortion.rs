@@ -74,12 +74,32 @@ impl BrownConrady {
             return Some(*distorted);
         }
         let tolerance = 1e-13 * (1.0 + distorted.norm());
-        let mut xy = *distorted;
+        // Start from the radial factor at the distorted radius: within O(k1²r⁵) of the answer,
+        // a step or two nearer than the distorted point itself.
+        let r2 = distorted.norm_squared();
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        let mut xy = if radial > 0.5 {
+            distorted / radial
+        } else {
+            *distorted
+        };
         for _ in 0..MAX_NEWTON_STEPS {
             let residual = self.distort(&xy) - distorted;
-            let step = self.jacobian(&xy).lu().solve(&residual)?;
+            // The Jacobian is symmetric, [a b; b d]: solved in closed form.
+            let j = self.jacobian(&xy);
+            let (a, b, d) = (j[(0, 0)], j[(0, 1)], j[(1, 1)]);
+            let det = a * d - b * b;
+            if det.abs() < 1e-12 {
+                return None;
+            }
+            let step = Vector2::new(
+                d * residual.x - b * residual.y,
+                a * residual.y - b * residual.x,
+            ) / det;
             xy -= step;
-            if step.norm() <= 1e-15 * (1.0 + xy.norm()) {
+            // Newton converges quadratically: after a step under 1e-8 the error is at the
+            // rounding level, and a further step would change nothing.
+            if step.norm() <= 1e-8 * (1.0 + xy.norm()) {
                 break;
             }
         }
