@@ -137,6 +137,7 @@ struct TensorRow {
 }
 
 /// Fills `out` for row `v` of `level` (border replicated); `gx` and `gy` are scratch.
+#[inline(always)]
 fn tensor_row(level: &Plane, v: usize, gx: &mut Vec<f32>, gy: &mut Vec<f32>, out: &mut TensorRow) {
     let (w, h) = (level.width(), level.height());
     let (up, mid, down) = (
@@ -147,18 +148,8 @@ fn tensor_row(level: &Plane, v: usize, gx: &mut Vec<f32>, gy: &mut Vec<f32>, out
     let scale = 1.0 / 32.0;
     gx.resize(w, 0.0);
     gy.resize(w, 0.0);
-    // Interior columns on zipped slices (no bounds checks), so the loop vectorises.
-    if w >= 3 {
-        let left = up.iter().zip(mid).zip(down);
-        let centre = up[1..].iter().zip(&down[1..]);
-        let right = up[2..].iter().zip(&mid[2..]).zip(&down[2..]);
-        let taps = left.zip(centre).zip(right);
-        for ((gx, gy), ((((ul, ml), dl), (uc, dc)), ((ur, mr), dr))) in
-            gx[1..w - 1].iter_mut().zip(&mut gy[1..w - 1]).zip(taps)
-        {
-            *gx = scale * (3.0 * (ur - ul) + 10.0 * (mr - ml) + 3.0 * (dr - dl));
-            *gy = scale * (3.0 * (dl - ul) + 10.0 * (dc - uc) + 3.0 * (dr - ur));
-        }
+    for values in [&mut out.xx, &mut out.xy, &mut out.yy] {
+        values.resize(w, 0.0);
     }
     // The end columns, their outer neighbour replicated.
     for x in [0, w - 1] {
@@ -168,22 +159,30 @@ fn tensor_row(level: &Plane, v: usize, gx: &mut Vec<f32>, gy: &mut Vec<f32>, out
         gy[x] =
             scale * (3.0 * (down[l] - up[l]) + 10.0 * (down[x] - up[x]) + 3.0 * (down[r] - up[r]));
     }
-    for values in [&mut out.xx, &mut out.xy, &mut out.yy] {
-        values.resize(w, 0.0);
+    if w < 3 {
+        return;
     }
-    if w >= 3 {
-        let gxs = gx.iter().zip(&gx[1..]).zip(&gx[2..]);
-        let gys = gy.iter().zip(&gy[1..]).zip(&gy[2..]);
-        for (((xx, xy), yy), (((a0, a1), a2), ((b0, b1), b2))) in out.xx[1..w - 1]
-            .iter_mut()
-            .zip(&mut out.xy[1..w - 1])
-            .zip(&mut out.yy[1..w - 1])
-            .zip(gxs.zip(gys))
-        {
-            *xx = a0 * a0 + a1 * a1 + a2 * a2;
-            *xy = a0 * b0 + a1 * b1 + a2 * b2;
-            *yy = b0 * b0 + b1 * b1 + b2 * b2;
+    // The interior on slices of one length, so the loops have no bounds checks and vectorise.
+    let n = w - 2;
+    let (ul, uc, ur) = (&up[..n], &up[1..=n], &up[2..n + 2]);
+    let (ml, mr) = (&mid[..n], &mid[2..n + 2]);
+    let (dl, dc, dr) = (&down[..n], &down[1..=n], &down[2..n + 2]);
+    {
+        let (gxi, gyi) = (&mut gx[1..=n], &mut gy[1..=n]);
+        for x in 0..n {
+            gxi[x] =
+                scale * (3.0 * (ur[x] - ul[x]) + 10.0 * (mr[x] - ml[x]) + 3.0 * (dr[x] - dl[x]));
+            gyi[x] =
+                scale * (3.0 * (dl[x] - ul[x]) + 10.0 * (dc[x] - uc[x]) + 3.0 * (dr[x] - ur[x]));
         }
+    }
+    let (a0, a1, a2) = (&gx[..n], &gx[1..=n], &gx[2..n + 2]);
+    let (b0, b1, b2) = (&gy[..n], &gy[1..=n], &gy[2..n + 2]);
+    let (xx, xy, yy) = (&mut out.xx[1..=n], &mut out.xy[1..=n], &mut out.yy[1..=n]);
+    for x in 0..n {
+        xx[x] = a0[x] * a0[x] + a1[x] * a1[x] + a2[x] * a2[x];
+        xy[x] = a0[x] * b0[x] + a1[x] * b1[x] + a2[x] * b2[x];
+        yy[x] = b0[x] * b0[x] + b1[x] * b1[x] + b2[x] * b2[x];
     }
 }
 
@@ -240,9 +239,15 @@ pub fn select_points(
         if v < 1 || v + 1 >= h1 || !scratch.in_annulus[nodes.clone()].contains(&true) {
             continue;
         }
-        for (k, row) in scratch.tensor.iter_mut().enumerate() {
-            tensor_row(level1, v + k - 1, &mut scratch.gx, &mut scratch.gy, row);
-        }
+        let SelectionScratch { tensor, gx, gy, .. } = &mut *scratch;
+        crate::simd::with_wide_vectors(
+            #[inline(always)]
+            || {
+                for (k, row) in tensor.iter_mut().enumerate() {
+                    tensor_row(level1, v + k - 1, gx, gy, row);
+                }
+            },
+        );
         for (c, node) in nodes.enumerate() {
             let u = (c * grid.step_px + half_step) / 2;
             if scratch.in_annulus[node] && u >= 1 && u + 1 < w1 {
