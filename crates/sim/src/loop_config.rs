@@ -110,9 +110,11 @@ impl Default for RawMeasurement {
             estimator: RawEstimator::Wls,
             derotation: true,
             points: 300,
-            // OpenCV's maxLevel 2, as `perceive`. Two levels are ~8 % faster and follow steady
-            // motion, but lose points in the jolt of a manoeuvre's start (paper-derotation's
-            // first frames give W off by 2 1/s with two).
+            // OpenCV's maxLevel 2, as `perceive`. Two levels are ~10 % faster in perception;
+            // without predicted starts they lose points in the jolt of a manoeuvre's start
+            // (paper-derotation's first frames gave W off by 2 1/s), with them they measure W as
+            // well as three on the paper scenarios. Three keep a margin for motion the
+            // prediction misses.
             pyramid_levels: 3,
             predict_tracks: true,
             compare_without_derotation: false,
