@@ -492,3 +492,68 @@ impl LensMap for CameraModel {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests fail loudly on purpose")]
+
+    use super::*;
+    use crate::camera::{BrownConrady, PinholeIntrinsics};
+
+    /// The deck point a grid node sees, after a known rotation and translation: the predicted
+    /// pixel lands within a fraction of a pixel of where the point really goes, while the node
+    /// itself (the unpredicted start) is pixels off.
+    #[test]
+    fn a_predicted_track_start_follows_the_rotation_and_the_flow() {
+        let camera = CameraModel::new(
+            PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians()),
+            BrownConrady {
+                k1: -0.05,
+                ..BrownConrady::none()
+            },
+        )
+        .unwrap();
+        let mount = CameraMount::default();
+        let grid = AnnulusGrid::new(&camera, &mount, 8, 2.0);
+        // Level above a level deck 4 m down; body rate and velocity relative to the deck.
+        let (height_m, dt) = (4.0, 1.0 / 30.0);
+        let eta = Vector3::z();
+        let omega = Vector3::new(0.4, -0.3, 0.5);
+        let velocity = Vector3::new(0.8, -0.5, 0.3);
+        let w = velocity / height_m;
+        let turn = UnitQuaternion::from_scaled_axis(omega * dt);
+        let mut checked = 0;
+        for pixel in [
+            Point2::new(324.0f32, 244.0),
+            Point2::new(124.0, 84.0),
+            Point2::new(500.0, 380.0),
+            Point2::new(84.0, 412.0),
+        ] {
+            let bearing = grid.node_ray(&pixel).unwrap();
+            let point_m = bearing * (height_m / eta.dot(&bearing));
+            // The body moves by V dt and turns by Ω dt (about the mean rate).
+            let later = turn.inverse_transform_vector(&(point_m - velocity * dt));
+            let truth = camera.project(&mount.point_in_camera(&later)).unwrap();
+            let predicted =
+                predict_track(&camera, &mount, &grid, &pixel, &omega, Some(&w), &eta, dt);
+            let miss = (f64::from(predicted.x) - truth.x).hypot(f64::from(predicted.y) - truth.y);
+            let unpredicted = (f64::from(pixel.x) - truth.x).hypot(f64::from(pixel.y) - truth.y);
+            assert!(miss < 0.3, "{pixel:?}: predicted {miss} px off");
+            assert!(
+                unpredicted > 3.0,
+                "{pixel:?}: the motion moved it only {unpredicted} px"
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 4);
+        // Without a previous W only the rotation is predicted; a point off the image or a
+        // zero interval keeps the start where it was.
+        let pixel = Point2::new(324.0f32, 244.0);
+        let rotation_only = predict_track(&camera, &mount, &grid, &pixel, &omega, None, &eta, dt);
+        assert_ne!(rotation_only, pixel);
+        assert_eq!(
+            predict_track(&camera, &mount, &grid, &pixel, &omega, Some(&w), &eta, 0.0),
+            pixel
+        );
+    }
+}
