@@ -48,7 +48,8 @@ def main():
     parser.add_argument("--noise", type=float, default=0.005, help="render.noise_std of the frames")
     parser.add_argument("--work", help="working directory (default: a temporary one)")
     parser.add_argument("--max-frames", type=int, default=None,
-                        help="frame pairs compared (default: all of them, the frames deckland's time covers)")
+                        help="frame pairs compared (default: all of them, the frames deckland's time covers; "
+                             "with fewer, the two times cover different frames)")
     parser.add_argument("--max-median-px", type=float, default=0.05)
     parser.add_argument("--min-speedup", type=float, default=None)
     args = parser.parse_args()

@@ -73,7 +73,8 @@ pub struct TrackedFeatures {
     pub height_m: Option<f64>,
     /// Exposure time of the last frame that measured `q` (ns).
     pub centroid_measured_ns: u64,
-    /// Exposure time of the last frame that measured `W` (ns); `None` before the first.
+    /// Exposure time of the last frame whose measured `W` was taken (past the gate, if any)
+    /// (ns); `None` before the first.
     pub flow_measured_ns: Option<u64>,
 }
 
@@ -168,8 +169,14 @@ impl TrackedFeatures {
 
 /// The innovation gate on a measured flow: it is accepted when it lies within
 /// `floor + relative·|w_carried| + growth·(time since the last accepted W)` of the carried flow
-/// (all in 1/s). The last term lets a carried flow that has drifted (on an accelerometer bias,
-/// say) be corrected after a run of rejections.
+/// (all in 1/s), and in any case once the last accepted flow is older than `max_carried_s`. The
+/// growing allowance lets a carried flow that has drifted (on an accelerometer bias, say) be
+/// corrected after a run of rejections; the age limit bounds how long a carried flow that has
+/// run away can shut the gate.
+///
+/// The first flow after a start or a reset is taken unchecked: there is nothing to check it by.
+/// If it is wrong, true flows are rejected until the allowance has grown past its error (about
+/// one second per 1/s of error beyond the floor).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlowGate {
     /// Allowed disagreement at zero flow (1/s).
@@ -178,6 +185,8 @@ pub struct FlowGate {
     pub relative: f64,
     /// Growth of the allowance with the time since the last accepted flow (1/s²).
     pub growth_per_s2: f64,
+    /// Age of the last accepted flow beyond which any measured flow is accepted (s).
+    pub max_carried_s: f64,
 }
 
 impl Default for FlowGate {
@@ -190,6 +199,9 @@ impl Default for FlowGate {
             floor_per_s: 0.5,
             relative: 0.5,
             growth_per_s2: 1.0,
+            // Longer than any stretch of garbage flow seen (about 1 s), short enough that a
+            // carried flow cannot run far.
+            max_carried_s: 2.0,
         }
     }
 }
@@ -199,14 +211,15 @@ impl FlowGate {
     pub fn admits(&self, carried: &Vector3<f64>, measured: &Vector3<f64>, since_s: f64) -> bool {
         let allowance =
             self.floor_per_s + self.relative * carried.norm() + self.growth_per_s2 * since_s;
-        (measured - carried).norm() <= allowance
+        since_s > self.max_carried_s || (measured - carried).norm() <= allowance
     }
 }
 
 /// What became of a frame's flow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FlowVerdict {
-    /// The frame measured no `W` (or the tracker had no state to put it in).
+    /// The frame measured no `W`, the tracker had no state to put it in, or the frame was older
+    /// than the tracker's state (and ignored).
     NotMeasured,
     /// The measured `W` replaced the carried one.
     Accepted,
@@ -509,19 +522,31 @@ mod tests {
             tracker.state().unwrap().centroid_measured_ns,
             Flight::features(4.0 / 30.0).time_ns
         );
-        // The allowance grows with the time since the last accepted flow: the same garbage
-        // passes once the carried flow is about (3.2 − 0.5 − 0.5|w|)/1 s old.
-        let verdicts: Vec<FlowVerdict> = (5..=90)
-            .map(|k| tracker.update(&frame_at(k as f64 / 30.0, garbage), &samples))
-            .collect();
-        let first = verdicts
-            .iter()
-            .position(|v| *v == FlowVerdict::Accepted)
-            .unwrap();
-        let accepted_after_s = (first + 5 - 1) as f64 / 30.0;
+        // The allowance grows with the time since the last accepted flow (at 1/30 s): the same
+        // garbage passes once that is about (3.2 − 0.5 − 0.5|w|)/1 s; the age limit (2 s) lets
+        // it in sooner.
+        let accepted_after_s = |mut tracker: FeatureTracker| {
+            let first = (5..=89)
+                .find(|&k| {
+                    tracker.update(&frame_at(k as f64 / 30.0, garbage), &samples)
+                        == FlowVerdict::Accepted
+                })
+                .unwrap();
+            (first - 1) as f64 / 30.0
+        };
+        let without_age_limit = FlowGate {
+            max_carried_s: f64::INFINITY,
+            ..gate
+        };
+        let by_growth = accepted_after_s(tracker.clone().with_flow_gate(Some(without_age_limit)));
         assert!(
-            (1.5..3.0).contains(&accepted_after_s),
-            "accepted after {accepted_after_s} s"
+            (1.5..3.0).contains(&by_growth),
+            "accepted after {by_growth} s"
+        );
+        let by_age = accepted_after_s(tracker);
+        assert!(
+            (gate.max_carried_s..gate.max_carried_s + 0.04).contains(&by_age) && by_age < by_growth,
+            "accepted after {by_age} s"
         );
     }
 }

@@ -236,7 +236,7 @@ fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
         .iter()
         .filter_map(|f| Some((f.flow_w_per_s? - f.true_flow_w_per_s).norm()))
         .fold(0.0, f64::max);
-    assert!(worst_w_error < 1.5, "W off by {worst_w_error} 1/s");
+    assert!(worst_w_error < 1.0, "W off by {worst_w_error} 1/s");
 }
 
 #[test]

@@ -4,8 +4,9 @@
 //! For each point, from the coarsest level down: the template window around the point in the
 //! previous frame (intensities and gradients, bilinearly interpolated) gives the 2 × 2 structure
 //! matrix `G`; Gauss–Newton steps `δ = G⁻¹ Σ (I − J) ∇I` move the estimate in the next frame
-//! until `|δ|` falls below ε or the iterations run out; the displacement found seeds the next
-//! finer level (doubled). Pixel coordinates follow OpenCV (centres at integers), so results are
+//! until `|δ|` falls below ε (on the coarser levels, whose answer only seeds the next one, a
+//! looser ε) or the iterations run out; the displacement found seeds the next finer level
+//! (doubled). Pixel coordinates follow OpenCV (centres at integers), so results are
 //! comparable point for point.
 //!
 //! A point is rejected when its window has too little texture (the smallest eigenvalue of `G`
@@ -20,7 +21,7 @@ use crate::image::Plane;
 use crate::pyramid::Pyramid;
 
 /// Tracker settings. The defaults are OpenCV's usual ones: 21 × 21 window, 3 levels (OpenCV's
-/// `maxLevel = 2`), 30 iterations, ε = 0.01 px.
+/// `maxLevel = 2`), 30 iterations, ε = 0.01 px; except that the coarser levels stop at 0.1 px.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LkParams {
     /// Window side (px, odd).
@@ -32,7 +33,8 @@ pub struct LkParams {
     /// Stop when a step is shorter than this (px).
     pub epsilon_px: f32,
     /// The same, on the coarser levels (their px): their answer only seeds the next level,
-    /// which starts within this of its own and refines to `epsilon_px` on the frame itself.
+    /// which starts within twice this (its px) of its own answer and refines from there, down
+    /// to `epsilon_px` on the frame itself.
     pub coarse_epsilon_px: f32,
     /// Smallest eigenvalue of `G` divided by the window's pixel count, in (grey levels / px)²,
     /// below which a point is rejected. 0.1 corresponds to OpenCV's `minEigThreshold = 1e-4`.

@@ -1,8 +1,9 @@
 //! The per-frame measurement pipeline: an RGB frame and the IMU in, `q`, `W` and η out.
 //!
 //! Each frame: grey conversion and pyramid; the red square's corners → `q`; points chosen in the
-//! previous frame's annulus, tracked into this one (pyramidal Lucas–Kanade) → bearing pairs →
-//! `W`, stamped with this frame's time. η = Rᵀe3 comes from the IMU attitude (world NED,
+//! previous frame's annulus, tracked into this one (pyramidal Lucas–Kanade, each track started
+//! where the gyro's rotation and the previous `W` carry the point) → bearing pairs → `W`,
+//! stamped with this frame's time. η = Rᵀe3 comes from the IMU attitude (world NED,
 //! body FRD). What cannot be measured in a frame is `None`, with the reason.
 
 use nalgebra::{Point2, UnitQuaternion, Vector3};
@@ -321,7 +322,12 @@ impl Perception {
                             grid,
                             a,
                             &imu.gyro_mean_in_body_radps,
-                            previous.flow_w_in_body_per_s.as_ref(),
+                            // A W measured without derotation holds the rotation too,
+                            // which the gyro term already predicts.
+                            previous
+                                .flow_w_in_body_per_s
+                                .as_ref()
+                                .filter(|_| config.derotate),
                             &eta,
                             interval_s,
                         )
@@ -423,10 +429,16 @@ impl Perception {
     }
 }
 
+/// The most a track start moves for the previous `W` (rad on the sphere, 16 px at 320 px focal
+/// length): 15 times a 0.1 1/s flow over 1/30 s, and a fraction of the 3-level
+/// pyramid's reach.
+const MAX_FLOW_STEP_RAD: f64 = 0.05;
+
 /// Where the deck point seen at `pixel` in the previous frame should be in this one: its bearing
 /// turned by the body's rotation over the interval (`ḃ = −Ω × b`) and moved by the previous
-/// frame's flow (`−cos θ π_b W`, the translational part of the same kinematics). `pixel` itself
-/// when the prediction leaves the image or moves implausibly far (more than 200 px).
+/// frame's flow (`−cos θ π_b W`, the translational part of the same kinematics), that move at
+/// most [`MAX_FLOW_STEP_RAD`]. `pixel` itself when the prediction leaves the image or moves
+/// implausibly far (more than 200 px).
 #[allow(
     clippy::too_many_arguments,
     reason = "one point's kinematics and the camera"
@@ -455,7 +467,15 @@ fn predict_track(
     let mut moved = UnitQuaternion::from_scaled_axis(-gyro_in_body_radps * interval_s) * bearing;
     if let Some(w) = flow_w_in_body_per_s {
         let projected = w - moved * moved.dot(w);
-        moved -= projected * (eta_in_body.dot(&moved) * interval_s);
+        let step = projected * (eta_in_body.dot(&moved) * interval_s);
+        // A bad W (tracks lost, a view off the deck) must not throw the start beyond the
+        // pyramid's reach: the next frame would lose its points too.
+        let length = step.norm();
+        moved -= if length > MAX_FLOW_STEP_RAD {
+            step * (MAX_FLOW_STEP_RAD / length)
+        } else {
+            step
+        };
     }
     let direction_in_camera = mount.camera_from_body * moved;
     match camera.project(&direction_in_camera) {
@@ -546,11 +566,30 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 4);
-        // Without a previous W only the rotation is predicted; a point off the image or a
-        // zero interval keeps the start where it was.
+        // Without a previous W only the rotation is predicted; a prediction off the image or a
+        // zero interval keeps the start where it was; a wild W moves it at most 0.05 rad.
         let pixel = Point2::new(324.0f32, 244.0);
         let rotation_only = predict_track(&camera, &mount, &grid, &pixel, &omega, None, &eta, dt);
         assert_ne!(rotation_only, pixel);
+        let edge = Point2::new(20.0f32, 244.0);
+        let spin = Vector3::new(0.0, 0.0, 30.0);
+        assert_eq!(
+            predict_track(&camera, &mount, &grid, &edge, &spin, None, &eta, dt),
+            edge
+        );
+        let wild = Vector3::new(40.0, 0.0, 0.0);
+        let capped = predict_track(
+            &camera,
+            &mount,
+            &grid,
+            &pixel,
+            &Vector3::zeros(),
+            Some(&wild),
+            &eta,
+            dt,
+        );
+        let moved_px = f64::from((capped - pixel).norm());
+        assert!((15.0..17.0).contains(&moved_px), "moved {moved_px} px");
         assert_eq!(
             predict_track(&camera, &mount, &grid, &pixel, &omega, Some(&w), &eta, 0.0),
             pixel
