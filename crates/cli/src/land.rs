@@ -235,6 +235,9 @@ fn print_summary(
             mission.target_lost_count, mission.reacquired_count, mission.target_lost_s
         );
     }
+    if let Some([north, east, _]) = mission.held_deck_velocity_mps {
+        println!("  held with deck    at an estimated [{north:.2}, {east:.2}] m/s (north, east)");
+    }
     if mission.flow_rejected_count > 0 {
         println!(
             "  flow gate         rejected W in {} frame(s): the carried flow was kept",

@@ -33,8 +33,8 @@ mod telemetry;
 pub use camera_config::{CameraSpec, RenderSpec};
 pub use imu::{Imu, ImuSpec, Vibration};
 pub use loop_config::{
-    CameraPipelineSpec, Compensation, GpsSpec, MeasurementTiming, MissionMode, MissionSpec,
-    TargetLostPolicy,
+    CameraPipelineSpec, Compensation, GpsSpec, HoldFrame, MeasurementTiming, MissionMode,
+    MissionSpec, TargetLostPolicy,
 };
 pub use measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
 pub use overrides::apply_override;

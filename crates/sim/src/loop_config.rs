@@ -34,6 +34,8 @@
 //! sinusoid_amplitude_m = [1.0, 0.0]  # north, east (track-sinusoid)
 //! sinusoid_period_s = 8.0
 //! target_lost = "hold"       # hold | climb | abort
+//! hold_frame = "deck"        # deck: hold (and climb) moving with the deck's last estimated
+//!                            # velocity; world: a fixed position, as a GPS hold
 //! target_lost_after_s = 1.0
 //! commit_height_m = 1.0      # below it the landing goes on without the target in view
 //! climb_speed_mps = 0.5      # the climb policy: this fast,
@@ -457,6 +459,13 @@ enum RawTargetLost {
     Abort,
 }
 
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawHoldFrame {
+    Deck,
+    World,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub(crate) struct RawMission {
@@ -465,6 +474,7 @@ pub(crate) struct RawMission {
     sinusoid_amplitude_m: [f64; 2],
     sinusoid_period_s: f64,
     target_lost: RawTargetLost,
+    hold_frame: RawHoldFrame,
     target_lost_after_s: f64,
     commit_height_m: f64,
     climb_speed_mps: f64,
@@ -479,6 +489,8 @@ impl Default for RawMission {
             sinusoid_amplitude_m: [1.0, 0.0],
             sinusoid_period_s: 8.0,
             target_lost: RawTargetLost::Hold,
+            // Over a ship under way a world hold falls behind at the ship's speed.
+            hold_frame: RawHoldFrame::Deck,
             target_lost_after_s: 1.0,
             // A 1 m target fills a 90° camera's view at about 0.7 m: below 1 m the last metre is
             // flown on the carried features.
@@ -531,6 +543,16 @@ impl TargetLostPolicy {
     }
 }
 
+/// What the hold and the climb of a lost target keep still relative to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HoldFrame {
+    /// The deck as last estimated: the horizontal deck velocity `V − R W d` (the autopilot's
+    /// velocity less the measured flow times the height) at the loss, flown on from there.
+    Deck,
+    /// The world: the position where the target was lost, as a GPS hold.
+    World,
+}
+
 /// The flight's phases and its target-loss policy.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MissionSpec {
@@ -540,6 +562,8 @@ pub struct MissionSpec {
     pub detect_frames: u32,
     /// On losing the target during the landing.
     pub target_lost: TargetLostPolicy,
+    /// What the hold and the climb keep still relative to.
+    pub hold_frame: HoldFrame,
     /// The target is lost when no frame has measured `q` for this long (ns).
     pub target_lost_after_ns: u64,
     /// Below this estimated height the target may leave the view (m).
@@ -604,6 +628,10 @@ pub(crate) fn validate_mission(
             RawTargetLost::Hold => TargetLostPolicy::Hold,
             RawTargetLost::Climb => TargetLostPolicy::Climb,
             RawTargetLost::Abort => TargetLostPolicy::Abort,
+        },
+        hold_frame: match raw.hold_frame {
+            RawHoldFrame::Deck => HoldFrame::Deck,
+            RawHoldFrame::World => HoldFrame::World,
         },
         target_lost_after_ns: (after * 1e9).round() as u64,
         commit_height_m: check(

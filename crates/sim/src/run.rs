@@ -26,7 +26,7 @@ use deckland_vessel::{DeckMotion, IrregularSea, VelocityProfile};
 
 use crate::camera::scenario_renderer;
 use crate::imu::Imu;
-use crate::loop_config::{MissionMode, TargetLostPolicy};
+use crate::loop_config::{HoldFrame, MissionMode, TargetLostPolicy};
 use crate::measurement::{IdealMeasurement, MeasurementSource, TruthSnapshot};
 use crate::rng::{RngStream, stream_rng};
 use crate::scenario::{DeckSpec, MeasurementSpec, Scenario};
@@ -138,6 +138,8 @@ pub struct MissionEvents {
     pub target_lost_s: f64,
     /// Measured flows rejected by the tracker's gate (camera and sensors runs).
     pub flow_rejected_count: u32,
+    /// The deck velocity the last hold moved with (world NED, m/s), for `hold_frame = "deck"`.
+    pub held_deck_velocity_mps: Option<[f64; 3]>,
 }
 
 impl RunResult {
@@ -216,11 +218,13 @@ enum Phase {
     Track,
     /// The landing law.
     Land,
-    /// The target was lost at `since_ns`: holding `hold_position` (a world position, as a GPS
-    /// hold does), climbing from there toward `ceiling_down_m` (NED) at the climb rate.
+    /// The target was lost at `since_ns`: holding the position where it was lost, moved on at
+    /// the deck's estimated horizontal velocity (zero for a world hold), and climbing from there
+    /// toward `ceiling_down_m` (NED) at the climb rate.
     TargetLost {
         since_ns: u64,
         hold_position_in_world_m: Vector3<f64>,
+        deck_velocity_in_world_mps: Vector3<f64>,
         ceiling_down_m: f64,
     },
 }
@@ -482,9 +486,20 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                             break;
                         }
                         let position = truth.body.position_in_world_m;
+                        let deck_velocity = match (mission.hold_frame, measured) {
+                            (HoldFrame::Deck, Some(m)) => {
+                                estimated_deck_velocity(&truth.body, &m.measurement)
+                            }
+                            _ => None,
+                        };
+                        if let Some(v) = deck_velocity {
+                            events.held_deck_velocity_mps = Some([v.x, v.y, v.z]);
+                        }
                         phase = Phase::TargetLost {
                             since_ns: time_ns,
                             hold_position_in_world_m: position,
+                            deck_velocity_in_world_mps: deck_velocity
+                                .unwrap_or_else(Vector3::zeros),
                             ceiling_down_m: match mission.target_lost {
                                 // Up by the climb height, or back to the start if that is higher
                                 // (NED: smaller down).
@@ -564,15 +579,19 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
                     Phase::TargetLost {
                         since_ns,
                         hold_position_in_world_m,
+                        deck_velocity_in_world_mps,
                         ceiling_down_m,
                     },
                     _,
                 ) => {
                     // A ramp from the height where it was lost up to the ceiling (NED: down
-                    // decreasing) at the climb rate, then a hold there.
-                    let climbed_m = mission.climb_speed_mps * (time_ns - since_ns) as f64 / 1e9;
-                    let mut reference = hold_position_in_world_m;
-                    let mut velocity = Vector3::zeros();
+                    // decreasing) at the climb rate, then a hold there; horizontally the
+                    // position moves on with the deck's estimated velocity.
+                    let since_s = (time_ns - since_ns) as f64 / 1e9;
+                    let climbed_m = mission.climb_speed_mps * since_s;
+                    let mut reference =
+                        hold_position_in_world_m + deck_velocity_in_world_mps * since_s;
+                    let mut velocity = deck_velocity_in_world_mps;
                     reference.z = hold_position_in_world_m.z - climbed_m;
                     if reference.z > ceiling_down_m {
                         velocity.z = -mission.climb_speed_mps;
@@ -640,6 +659,22 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
         events,
         pipeline_times,
     })
+}
+
+/// The deck's horizontal velocity (world NED) from the autopilot's velocity and the measured
+/// flow: `V_T = V − R W d`. `None` without a height, or when the estimate is not finite or
+/// implausible (over 30 m/s, faster than any ship).
+fn estimated_deck_velocity(
+    body: &RigidBodyState,
+    measurement: &VisualMeasurement,
+) -> Option<Vector3<f64>> {
+    let height = measurement.height_m?;
+    let flow_in_world = body
+        .world_from_body
+        .transform_vector(&measurement.flow_w_per_s);
+    let mut velocity = body.velocity_in_world_mps - flow_in_world * height;
+    velocity.z = 0.0;
+    (velocity.iter().all(|c| c.is_finite()) && velocity.norm() <= 30.0).then_some(velocity)
 }
 
 /// The measurement recorded when the features do not exist (the vehicle is at the deck).

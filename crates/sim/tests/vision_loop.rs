@@ -144,7 +144,7 @@ fn without_the_target_in_view_the_vehicle_hovers_and_never_lands() {
 }
 
 /// A deck that speeds away faster than the landing follows, so that the target leaves the view
-/// for good.
+/// for good; the hold keeps a world position.
 fn runaway(policy: &str) -> RunResult {
     run(&scenario(
         "paper-centroid",
@@ -153,6 +153,7 @@ fn runaway(policy: &str) -> RunResult {
             "deck.velocity_mps=[6.0, 0.0, 0.0]",
             &format!("mission.target_lost={policy}"),
             "mission.target_lost_after_s=0.5",
+            "mission.hold_frame=world",
         ],
     ))
     .unwrap()
@@ -196,6 +197,38 @@ fn losing_the_target_aborts_or_holds_as_the_scenario_says() {
 }
 
 #[test]
+fn a_hold_that_moves_with_the_deck_finds_a_ship_under_way_again_and_lands() {
+    // The deck steps to 2.5 m/s at the start: the target leaves the view before the landing
+    // catches up. Held in the world, the vehicle falls behind for good; held moving with the
+    // deck's estimated velocity (V − R W d at the loss), it finds the target again and lands.
+    let with_hold = |frame: &str| {
+        run(&scenario(
+            "paper-centroid",
+            &[
+                "duration_s=35",
+                "deck.velocity_mps=[2.5, 0.0, 0.0]",
+                &format!("mission.hold_frame={frame}"),
+            ],
+        ))
+        .unwrap()
+    };
+    let world = with_hold("world");
+    assert_eq!(world.outcome, LandingOutcome::Timeout);
+    assert!(world.events.target_lost_count >= 1);
+    assert!(world.events.held_deck_velocity_mps.is_none());
+    let deck = with_hold("deck");
+    assert_eq!(deck.outcome, LandingOutcome::Touchdown, "{:?}", deck.events);
+    assert!(deck.within_limits);
+    assert!(deck.events.target_lost_count >= 1);
+    assert!(deck.events.reacquired_count >= 1);
+    let [north, east, down] = deck.events.held_deck_velocity_mps.unwrap();
+    assert!(
+        (north - 2.5).abs() < 0.1 && east.abs() < 0.1 && down == 0.0,
+        "held at [{north}, {east}, {down}] m/s"
+    );
+}
+
+#[test]
 fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
     // The deck steps to 4 m/s: it leaves the view, comes back at the edge while the vehicle
     // brakes hard and pitches, and leaves again. Tracks started where the points were (no
@@ -208,6 +241,7 @@ fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
                 "duration_s=4",
                 "deck.velocity_mps=[4.0, 0.0, 0.0]",
                 "mission.target_lost_after_s=0.5",
+                "mission.hold_frame=world",
                 &format!("measurement.flow_gate={gate}"),
                 &format!("measurement.predict_tracks={predict}"),
             ],
