@@ -13,7 +13,7 @@ use nalgebra::{Point2, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
 use crate::image::Plane;
-use crate::pyramid::Pyramid;
+use crate::pyramid::{Pyramid, scharr_at};
 
 /// Point selection settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -153,11 +153,7 @@ fn tensor_row(level: &Plane, v: usize, gx: &mut Vec<f32>, gy: &mut Vec<f32>, out
     }
     // The end columns, their outer neighbour replicated.
     for x in [0, w - 1] {
-        let (l, r) = (x.saturating_sub(1), (x + 1).min(w - 1));
-        gx[x] =
-            scale * (3.0 * (up[r] - up[l]) + 10.0 * (mid[r] - mid[l]) + 3.0 * (down[r] - down[l]));
-        gy[x] =
-            scale * (3.0 * (down[l] - up[l]) + 10.0 * (down[x] - up[x]) + 3.0 * (down[r] - up[r]));
+        (gx[x], gy[x]) = scharr_at(level, x, v);
     }
     if w < 3 {
         return;

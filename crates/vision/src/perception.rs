@@ -375,17 +375,13 @@ impl Perception {
                 tracked.extend_from_slice(tracked_second);
                 status.extend_from_slice(status_second);
                 pairs.clear();
-                let bearing = |p: &Point2<f32>| {
-                    camera
-                        .pixel_to_ray(&Point2::new(f64::from(p.x), f64::from(p.y)))
-                        .map(|ray| mount.direction_in_body(&ray))
-                };
                 for ((a, b), s) in points.iter().zip(tracked.iter()).zip(status.iter()) {
                     if *s != TrackStatus::Tracked {
                         continue;
                     }
-                    let previous = grid.node_ray(a).or_else(|| bearing(a));
-                    if let (Some(previous), Some(current)) = (previous, bearing(b)) {
+                    let previous = bearing_in_body(camera, mount, Some(grid), a);
+                    let current = bearing_in_body(camera, mount, None, b);
+                    if let (Some(previous), Some(current)) = (previous, current) {
                         pairs.push(BearingPair { previous, current });
                     }
                 }
@@ -429,6 +425,21 @@ impl Perception {
     }
 }
 
+/// The body-frame bearing seen at `pixel`: the grid's own ray when it is a node (no
+/// undistortion needed), otherwise through the lens and the mount.
+fn bearing_in_body(
+    camera: &CameraModel,
+    mount: &CameraMount,
+    grid: Option<&AnnulusGrid>,
+    pixel: &Point2<f32>,
+) -> Option<Vector3<f64>> {
+    grid.and_then(|g| g.node_ray(pixel)).or_else(|| {
+        camera
+            .pixel_to_ray(&Point2::new(f64::from(pixel.x), f64::from(pixel.y)))
+            .map(|ray| mount.direction_in_body(&ray))
+    })
+}
+
 /// The most a track start moves for the previous `W` (rad on the sphere, 16 px at 320 px focal
 /// length): 15 times a 0.1 1/s flow over 1/30 s, and a fraction of the 3-level
 /// pyramid's reach.
@@ -456,12 +467,7 @@ fn predict_track(
     if !(interval_s > 0.0 && interval_s < 1.0) {
         return *pixel;
     }
-    let bearing = grid.node_ray(pixel).or_else(|| {
-        camera
-            .pixel_to_ray(&Point2::new(f64::from(pixel.x), f64::from(pixel.y)))
-            .map(|ray| mount.direction_in_body(&ray))
-    });
-    let Some(bearing) = bearing else {
+    let Some(bearing) = bearing_in_body(camera, mount, Some(grid), pixel) else {
         return *pixel;
     };
     let mut moved = UnitQuaternion::from_scaled_axis(-gyro_in_body_radps * interval_s) * bearing;
