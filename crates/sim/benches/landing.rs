@@ -64,3 +64,68 @@ fn paper_oscillating_ideal(bencher: divan::Bencher) {
 fn paper_stochastic_rotors(bencher: divan::Bencher) {
     bench_landing(bencher, scenario("paper-stochastic", &[]));
 }
+
+/// The sea and the air (issue 12): the same 30-s flight over a moving deck with ideal
+/// measurements and the rotor model, tracking a sinusoid so that every case flies the same
+/// number of steps whatever the wind does. The baseline is the default scenario's heaving
+/// irregular sea in still air; the others add the 6-DOF ship, then the mean wind, Dryden
+/// turbulence and the air wake. Issue 12's target: wind, wake and ship together under 5 % of
+/// the baseline.
+fn sea_and_air(deck: &str, wind: &str) -> Scenario {
+    let text = format!(
+        "name = \"sea-and-air\"\nduration_s = 30.0\n\
+         [initial]\nheight_m = 8.0\nvelocity_mps = [5.0, 0.0, 0.0]\n\
+         [mission]\nmode = \"track-sinusoid\"\nsinusoid_amplitude_m = [1.0, 0.5]\nsinusoid_period_s = 8.0\n\
+         [deck]\n{deck}\n{wind}"
+    );
+    Scenario::from_toml(&text, "bench", &[]).unwrap()
+}
+
+const HEAVING_SEA: &str = "motion = \"irregular-sea\"\nvelocity_mps = [5.0, 0.0, 0.0]\n\
+     significant_wave_height_m = 1.875\npeak_period_s = 8.8\ncomponents = 64";
+const SHIP: &str = "motion = \"ship\"\nship = \"patrol-boat\"\nspeed_mps = 5.0\nsea_state = 4\nwaves_from_deg = 30.0";
+
+fn bench_flight(bencher: divan::Bencher, s: Scenario) {
+    let result = run(&s).unwrap();
+    eprintln!(
+        "{}: {:?} after {:.3} s simulated",
+        s.name, result.outcome, result.simulated_time_s
+    );
+    bencher.bench(|| run(divan::black_box(&s)).unwrap());
+}
+
+/// Baseline: a heaving sea, still air.
+#[divan::bench]
+fn flight_heaving_sea_still_air(bencher: divan::Bencher) {
+    bench_flight(bencher, sea_and_air(HEAVING_SEA, ""));
+}
+
+/// The 6-DOF patrol boat at sea state 4, still air.
+#[divan::bench]
+fn flight_ship_still_air(bencher: divan::Bencher) {
+    bench_flight(bencher, sea_and_air(SHIP, ""));
+}
+
+/// The ship with an 8 m/s mean wind.
+#[divan::bench]
+fn flight_ship_mean_wind(bencher: divan::Bencher) {
+    bench_flight(
+        bencher,
+        sea_and_air(
+            SHIP,
+            "[wind]\nspeed_mps = 8.0\nfrom_deg = 30.0\nair_wake = false",
+        ),
+    );
+}
+
+/// The ship with the mean wind, Dryden turbulence and the air wake: everything.
+#[divan::bench]
+fn flight_ship_wind_dryden_wake(bencher: divan::Bencher) {
+    bench_flight(
+        bencher,
+        sea_and_air(
+            SHIP,
+            "[wind]\nspeed_mps = 8.0\nfrom_deg = 30.0\nturbulence = \"dryden\"\nair_wake = true",
+        ),
+    );
+}

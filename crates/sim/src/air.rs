@@ -6,11 +6,14 @@
 //! level: a ship's waterline, or the deck's own mean level for the paper's decks.
 
 use nalgebra::{Vector2, Vector3};
-use rand::rngs::ChaCha8Rng;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{Rng, SeedableRng};
 
 use deckland_vehicle::RigidBodyState;
 use deckland_vessel::DeckState;
-use deckland_vessel::wind::{AirWake, DrydenTurbulence, MeanWind, WakeEffect, dryden_intensities};
+use deckland_vessel::wind::{
+    AirWake, DrydenStep, DrydenTurbulence, MeanWind, WakeEffect, dryden_intensities,
+};
 
 use crate::rng::{RngStream, stream_rng};
 use crate::scenario::{DeckSpec, Scenario};
@@ -19,11 +22,15 @@ use crate::scenario::{DeckSpec, Scenario};
 #[derive(Debug)]
 pub(crate) struct Air {
     mean: MeanWind,
-    gusts: Option<(DrydenTurbulence, ChaCha8Rng)>,
+    /// The gust filters and their generator: xoshiro256++ seeded from the run's turbulence
+    /// stream (five normal draws every physics step; ChaCha8 would double the air's cost).
+    gusts: Option<(DrydenTurbulence, Xoshiro256PlusPlus)>,
     wake: Option<AirWake>,
     sea_level_down_m: f64,
     /// The air's velocity at the vehicle over the current step (world, m/s).
     wind_in_world_mps: Vector3<f64>,
+    /// The slow part, once worked out.
+    slow: Option<SlowAir>,
 }
 
 /// The wake's block for a scenario's ship: the preset's, or for custom hulls and RAO tables a
@@ -61,7 +68,9 @@ impl Air {
             None => (MeanWind::CALM, None, None),
             Some(wind) => {
                 let gusts = wind.dryden.then(|| {
-                    let mut rng = stream_rng(scenario.seed, RngStream::Turbulence);
+                    let mut seed = [0u8; 32];
+                    stream_rng(scenario.seed, RngStream::Turbulence).fill_bytes(&mut seed);
+                    let mut rng = Xoshiro256PlusPlus::from_seed(seed);
                     (DrydenTurbulence::new(&mut rng), rng)
                 });
                 let wake = if wind.air_wake {
@@ -78,6 +87,7 @@ impl Air {
             wake,
             sea_level_down_m,
             wind_in_world_mps: Vector3::zeros(),
+            slow: None,
         }
     }
 
@@ -86,14 +96,48 @@ impl Air {
         self.wind_in_world_mps
     }
 
-    /// Moves the air on by `step_s` to the vehicle in `body` over `deck` (0: the air as it is,
+    /// Moves the air on by `step_s` to the vehicle in `body`, the deck (asked for only when
+    /// the slow part is brought up to date) given by `deck` (a `step_s` of 0: the air as it is,
     /// the gusts not moved on); returns its velocity there for the coming step (world, m/s).
+    ///
+    /// The slow part — the mean wind at the vehicle's height, the wake where it is, the gusts'
+    /// intensities, scales, airspeed and their filters' exact one-step coefficients — is worked
+    /// out every [`SLOW_UPDATE_S`] (at 20 Hz the vehicle moves a decimetre at most in between,
+    /// against length scales of metres); the gusts step every physics step with those
+    /// coefficients, so their spectrum is the discretised Dryden spectrum at the physics step.
     pub(crate) fn advance(
         &mut self,
         step_s: f64,
         body: &RigidBodyState,
-        deck: &DeckState,
+        deck: impl FnOnce() -> DeckState,
     ) -> Vector3<f64> {
+        let due = match self.slow.as_ref() {
+            None => true,
+            Some(slow) => slow.steps_left == 0 || slow.step_s != step_s,
+        };
+        if due {
+            self.slow = Some(self.slow_part(step_s, body, &deck()));
+        }
+        let Some(slow) = self.slow.as_mut() else {
+            return self.wind_in_world_mps;
+        };
+        slow.steps_left = slow.steps_left.saturating_sub(1);
+        let mut wind = slow.steady_in_world_mps;
+        if let (Some((turbulence, rng)), Some(step)) =
+            (self.gusts.as_mut(), slow.gust_step.as_ref())
+        {
+            if step_s > 0.0 {
+                turbulence.step_with(step, rng);
+            }
+            let g = turbulence.normalised().component_mul(&slow.gust_sigma_mps);
+            wind += slow.downwind * g.x + slow.crosswind * g.y + Vector3::z() * g.z;
+        }
+        self.wind_in_world_mps = wind;
+        wind
+    }
+
+    /// The slow part of the air at the vehicle now.
+    fn slow_part(&self, step_s: f64, body: &RigidBodyState, deck: &DeckState) -> SlowAir {
         let height_m = self.sea_level_down_m - body.position_in_world_m.z;
         let mean = self.mean.velocity_at_mps(height_m);
         let wake = match &self.wake {
@@ -111,21 +155,41 @@ impl Air {
             }
             None => WakeEffect::NONE,
         };
-        let wake_in_world = deck.world_from_deck * wake.velocity_in_deck_mps;
-        let mut wind = mean + wake_in_world;
-        if let Some((turbulence, rng)) = self.gusts.as_mut() {
-            let intensities = dryden_intensities(height_m, self.mean.speed_at_20_ft_mps);
-            let airspeed = (wind - body.velocity_in_world_mps).norm();
-            if step_s > 0.0 {
-                turbulence.step(step_s, airspeed, &intensities.scale_m, rng);
-            }
-            let gusts = turbulence.gusts_mps(&intensities.sigma_mps) * wake.turbulence_factor;
-            // Wind axes: u downwind, v to its right (e_z × u), w down.
-            let u = self.mean.downwind_in_world();
-            let v = Vector3::z().cross(&u);
-            wind += u * gusts.x + v * gusts.y + Vector3::z() * gusts.z;
+        let steady = mean + deck.world_from_deck * wake.velocity_in_deck_mps;
+        let intensities = dryden_intensities(height_m, self.mean.speed_at_20_ft_mps);
+        let airspeed = (steady - body.velocity_in_world_mps).norm();
+        // Wind axes: u downwind, v to its right (e_z × u), w down.
+        let downwind = self.mean.downwind_in_world();
+        let steps = ((SLOW_UPDATE_S / step_s.max(1e-9)).round() as u32).max(1);
+        SlowAir {
+            steady_in_world_mps: steady,
+            gust_sigma_mps: intensities.sigma_mps * wake.turbulence_factor,
+            gust_step: (self.gusts.is_some() && step_s > 0.0)
+                .then(|| DrydenStep::new(step_s, airspeed, &intensities.scale_m)),
+            downwind,
+            crosswind: Vector3::z().cross(&downwind),
+            step_s,
+            steps_left: steps,
         }
-        self.wind_in_world_mps = wind;
-        wind
     }
+}
+
+/// How often the slow part of the air is brought up to date (s).
+pub(crate) const SLOW_UPDATE_S: f64 = 0.05;
+
+/// The slow part of the air at the vehicle, held for [`SLOW_UPDATE_S`].
+#[derive(Debug, Clone)]
+struct SlowAir {
+    /// Mean wind and wake (world, m/s).
+    steady_in_world_mps: Vector3<f64>,
+    /// The gusts' deviations, the wake's extra turbulence included (m/s).
+    gust_sigma_mps: Vector3<f64>,
+    /// The gust filters' coefficients for this step and airspeed.
+    gust_step: Option<DrydenStep>,
+    downwind: Vector3<f64>,
+    crosswind: Vector3<f64>,
+    /// The step the coefficients are for (s).
+    step_s: f64,
+    /// Physics steps before the next update.
+    steps_left: u32,
 }

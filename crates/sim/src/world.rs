@@ -91,6 +91,22 @@ pub fn build_deck(scenario: &Scenario) -> Result<Box<dyn DeckMotion>, SimError> 
     })
 }
 
+/// The deck at `time_ns`, from `cache` if it holds that instant.
+fn cached_deck_state(
+    deck: &dyn DeckMotion,
+    cache: &Cell<Option<(u64, DeckState)>>,
+    time_ns: u64,
+) -> DeckState {
+    if let Some((t, state)) = cache.get()
+        && t == time_ns
+    {
+        return state;
+    }
+    let state = deck.state_at(time_ns as f64 / 1e9);
+    cache.set(Some((time_ns, state)));
+    state
+}
+
 /// The deck, the vehicle and its autopilot.
 pub(crate) struct World {
     deck: Box<dyn DeckMotion>,
@@ -161,7 +177,7 @@ impl World {
                 let mut air = Air::new(scenario);
                 if scenario.wind.is_some() {
                     // The air at the start, for the first record.
-                    air.advance(0.0, &body_at_start, &deck_at_start);
+                    air.advance(0.0, &body_at_start, || deck_at_start);
                 }
                 air
             }),
@@ -197,14 +213,7 @@ impl World {
 
     /// The deck at `time_ns`.
     fn deck_at(&self, time_ns: u64) -> DeckState {
-        if let Some((t, deck)) = self.deck_cache.get()
-            && t == time_ns
-        {
-            return deck;
-        }
-        let deck = self.deck.state_at(time_ns as f64 / 1e9);
-        self.deck_cache.set(Some((time_ns, deck)));
-        deck
+        cached_deck_state(self.deck.as_ref(), &self.deck_cache, time_ns)
     }
 
     /// Whether the vehicle was near the deck when last looked at.
@@ -311,13 +320,17 @@ impl World {
         } else {
             None
         };
-        let deck = (self.windy && self.air.is_some()).then(|| self.deck_at(time_ns));
-        let wind = match (self.air.as_mut(), deck) {
-            (Some(air), Some(deck)) => {
-                Some(air.advance(self.quadrotor.step_s(), self.quadrotor.state(), &deck))
+        let wind = match self.air.as_mut() {
+            Some(air) if self.windy => {
+                let (deck, cache) = (&self.deck, &self.deck_cache);
+                Some(
+                    air.advance(self.quadrotor.step_s(), self.quadrotor.state(), || {
+                        cached_deck_state(deck.as_ref(), cache, time_ns)
+                    }),
+                )
             }
-            (Some(_), None) => Some(Vector3::zeros()),
-            (None, _) => None,
+            Some(_) => Some(Vector3::zeros()),
+            None => None,
         };
         self.quadrotor.set_surroundings(wind, surface);
         if self.motors_cut {

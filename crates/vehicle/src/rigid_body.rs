@@ -142,7 +142,8 @@ fn rate(
         let state = RigidBodyState {
             position_in_world_m: stage.position,
             velocity_in_world_mps: stage.velocity,
-            world_from_body: UnitQuaternion::new_normalize(stage.attitude),
+            // Off the unit sphere by O(h²) inside a step, as for `body_z_in_world` above.
+            world_from_body: UnitQuaternion::new_unchecked(stage.attitude),
             angular_velocity_in_body_radps: stage.angular_velocity,
         };
         let (force, torque) = loads.loads(elapsed_s, &state);

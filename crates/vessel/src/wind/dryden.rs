@@ -77,10 +77,14 @@ fn exp_tail_from_cubic(x: f64) -> f64 {
     if y > 1.0 {
         return y.exp_m1() - y - 0.5 * y * y;
     }
-    // Σ_{n≥3} yⁿ/n!: terms fall by y/n, so 20 are far below rounding for y ≤ 1.
+    // Σ_{n≥3} yⁿ/n!: terms fall by y/n, so at most 20 reach rounding for y ≤ 1 (and a few
+    // for the small y of a physics step).
     let (mut term, mut sum) = (y * y * y / 6.0, 0.0);
     for n in 4..24 {
         sum += term;
+        if term <= sum * 1e-17 {
+            break;
+        }
         term *= y / n as f64;
     }
     sum
@@ -125,6 +129,31 @@ impl TransverseStep {
     }
 }
 
+/// The exact one-step coefficients of the three gust filters for a step, an airspeed and the
+/// scale lengths.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrydenStep {
+    u_decay: f64,
+    u_noise: f64,
+    v: TransverseStep,
+    w: TransverseStep,
+}
+
+impl DrydenStep {
+    /// The coefficients for `step_s` at `airspeed_mps` (held to at least 1 m/s) past the scales
+    /// `scale_m` (`(L_u, L_v, L_w)`, m).
+    pub fn new(step_s: f64, airspeed_mps: f64, scale_m: &Vector3<f64>) -> Self {
+        let v = airspeed_mps.max(MIN_AIRSPEED_MPS);
+        let x_u = v * step_s / scale_m.x;
+        Self {
+            u_decay: (-x_u).exp(),
+            u_noise: (-(-2.0 * x_u).exp_m1()).sqrt(),
+            v: TransverseStep::new(v * step_s / scale_m.y),
+            w: TransverseStep::new(v * step_s / scale_m.z),
+        }
+    }
+}
+
 /// The output of a normalised transverse state: unit variance with the Dryden shape.
 fn transverse_output(state: &[f64; 2]) -> f64 {
     0.5 * state[0] + 0.5 * 3f64.sqrt() * state[1]
@@ -158,15 +187,18 @@ impl DrydenTurbulence {
         scale_m: &Vector3<f64>,
         rng: &mut R,
     ) {
-        let v = airspeed_mps.max(MIN_AIRSPEED_MPS);
+        self.step_with(&DrydenStep::new(step_s, airspeed_mps, scale_m), rng);
+    }
+
+    /// Advances the gusts by one step of `step` (its coefficients worked out beforehand, for a
+    /// loop whose airspeed and scales change slowly).
+    pub fn step_with<R: Rng + ?Sized>(&mut self, step: &DrydenStep, rng: &mut R) {
         let mut n = || -> f64 { StandardNormal.sample(rng) };
-        let x_u = v * step_s / scale_m.x;
-        let decay = (-x_u).exp();
-        self.u = decay * self.u + (-(-2.0 * x_u).exp_m1()).sqrt() * n();
+        self.u = step.u_decay * self.u + step.u_noise * n();
         let (n1, n2) = (n(), n());
-        TransverseStep::new(v * step_s / scale_m.y).advance(&mut self.v, n1, n2);
+        step.v.advance(&mut self.v, n1, n2);
         let (n1, n2) = (n(), n());
-        TransverseStep::new(v * step_s / scale_m.z).advance(&mut self.w, n1, n2);
+        step.w.advance(&mut self.w, n1, n2);
     }
 
     /// The unit-variance gusts `(u, v, w)`.

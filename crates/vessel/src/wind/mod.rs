@@ -12,7 +12,7 @@ mod dryden;
 mod profile;
 mod wake;
 
-pub use dryden::{DrydenIntensities, DrydenTurbulence, dryden_intensities, dryden_psd};
+pub use dryden::{DrydenIntensities, DrydenStep, DrydenTurbulence, dryden_intensities, dryden_psd};
 pub use profile::{MIL_REFERENCE_HEIGHT_M, MeanWind, WindProfile};
 pub use wake::{AirWake, WakeEffect};
 
