@@ -92,6 +92,7 @@ impl CameraFrontEnd {
                 centroid_q: measurement.q_in_body.ok(),
                 flow_w_per_s: measurement.w_in_body_per_s.ok(),
                 height_m: measurement.height_m.ok(),
+                deck_normal_in_body: measurement.image_plane.map(|_| measurement.eta_in_body),
             },
             context,
         })

@@ -182,6 +182,8 @@ impl FlightStack {
             centroid_q: Some(m.centroid_q),
             flow_w_per_s: Some(m.flow_w_per_s),
             height_m: m.height_m,
+            // The law takes the deck as level unless a camera measures its plane.
+            deck_normal_in_body: None,
         };
         self.on_frame(arrived_ns, &features);
     }

@@ -99,6 +99,7 @@ fn fly(
                         centroid_q: seen.then_some(m.centroid_q),
                         flow_w_per_s: Some(m.flow_w_per_s),
                         height_m: if seen { m.height_m } else { None },
+                        deck_normal_in_body: None,
                     },
                 ));
             }

@@ -11,7 +11,11 @@
 //! ċ = −w + c (e3ᵀw),    ẇ = a/d + w (e3ᵀw),    ḋ = −d (e3ᵀw),
 //! ```
 //!
-//! with `a` the vehicle's acceleration relative to the deck. The deck's own acceleration is not
+//! with `a` the vehicle's acceleration relative to the deck. On a tilted deck whose normal `n`
+//! (world axes) a frame measured, `n` takes the place of `e3` in `ċ` and `ḋ` and in the law's
+//! `η = Rᵀn`; the normal is held in world axes between frames (the deck's own turning, a few
+//! degrees a second, is not carried) and given up for level when no frame has measured it for
+//! half a second. The deck's own acceleration is not
 //! observable here and is taken as zero (a heave of 0.1 m/s² over a 30 ms latency is 3 mm/s); the
 //! vehicle's comes from the accelerometer's specific force `f`: `a = R f + g e3`. The attitude is
 //! carried with the gyro. Over each interval the tracker integrates these on the IMU samples:
@@ -58,6 +62,9 @@ pub struct FrameFeatures {
     pub flow_w_per_s: Option<Vector3<f64>>,
     /// Height (m), if the target's size was measured.
     pub height_m: Option<f64>,
+    /// η, the deck's normal (body frame, toward the deck), if the frame measured it; the
+    /// tracker otherwise takes the deck as level.
+    pub deck_normal_in_body: Option<Vector3<f64>>,
 }
 
 /// The features at one instant, measured or carried.
@@ -78,13 +85,33 @@ pub struct TrackedFeatures {
     /// Exposure time of the last frame whose measured `W` was taken (past the gate, if any)
     /// (ns); `None` before the first.
     pub flow_measured_ns: Option<u64>,
+    /// The deck's normal in world axes (NED down for a level deck): the last measured one,
+    /// held in world axes, or level.
+    pub deck_normal_in_world: Vector3<f64>,
+    /// Exposure time of the frame that measured `deck_normal_in_world` (ns); `None`: level.
+    pub deck_normal_measured_ns: Option<u64>,
 }
+
+/// A measured deck normal is held for this long (ns) and then given up for level: a deck rolling
+/// ±5° in 6 s turns by up to 2.6° in half a second.
+const DECK_NORMAL_HOLD_NS: u64 = 500_000_000;
 
 /// Below this carried height the accelerometer's term `a/d` is left out: a height that dead
 /// reckoning on a bad flow has run toward zero would blow the flow up.
 const MIN_HEIGHT_FOR_ACCELERATION_M: f64 = 0.05;
 
 impl TrackedFeatures {
+    /// The deck's normal in world axes at this instant: the measured one while it is fresh,
+    /// level otherwise.
+    pub fn deck_normal(&self) -> Vector3<f64> {
+        match self.deck_normal_measured_ns {
+            Some(t) if self.time_ns.saturating_sub(t) <= DECK_NORMAL_HOLD_NS => {
+                self.deck_normal_in_world
+            }
+            _ => LEVEL_DECK_NORMAL_IN_WORLD,
+        }
+    }
+
     /// The landing law's input at this instant.
     pub fn measurement(&self) -> VisualMeasurement {
         let r = self.world_from_body;
@@ -92,10 +119,9 @@ impl TrackedFeatures {
             time_ns: self.time_ns,
             centroid_q: r.inverse_transform_vector(&self.centroid_in_world),
             flow_w_per_s: r.inverse_transform_vector(&self.flow_in_world_per_s),
-            // The tracker's kinematics assume a level deck (see the module documentation).
             deck_normal_in_body: UnitVector3::new_normalize(deck_normal_in_body(
                 &r,
-                &LEVEL_DECK_NORMAL_IN_WORLD,
+                &self.deck_normal(),
             )),
             height_m: self.height_m,
         }
@@ -143,7 +169,8 @@ impl TrackedFeatures {
         let dt = (end_ns - self.time_ns) as f64 * 1e-9;
         let e3 = Vector3::z();
         let w = self.flow_in_world_per_s;
-        let closing = w.z; // e3ᵀw: the rate at which the height shrinks, relative.
+        // nᵀw (e3ᵀw on a level deck): the rate at which the height shrinks, relative.
+        let closing = self.deck_normal().dot(&w);
         // The specific force is turned into the world at the step's mid-attitude: a half-step lag
         // would leak gravity (g × rate × dt/2) into the acceleration.
         let half_turn = UnitQuaternion::from_scaled_axis(sample.gyro_in_body_radps * (0.5 * dt));
@@ -279,6 +306,7 @@ impl FeatureTracker {
             .map(|s| s.propagated(samples, frame.time_ns, self.integrate_acceleration));
         let centroid = frame.centroid_q.map(|q| r.transform_vector(&q));
         let mut flow = frame.flow_w_per_s.map(|w| r.transform_vector(&w));
+        let normal = frame.deck_normal_in_body.map(|n| r.transform_vector(&n));
         let mut verdict = match (flow, carried.is_some() || centroid.is_some()) {
             (Some(_), true) => FlowVerdict::Accepted,
             _ => FlowVerdict::NotMeasured,
@@ -302,6 +330,8 @@ impl FeatureTracker {
                 height_m: frame.height_m,
                 centroid_measured_ns: frame.time_ns,
                 flow_measured_ns: flow.map(|_| frame.time_ns),
+                deck_normal_in_world: normal.unwrap_or(LEVEL_DECK_NORMAL_IN_WORLD),
+                deck_normal_measured_ns: normal.map(|_| frame.time_ns),
             }),
             (Some(carried), centroid) => Some(TrackedFeatures {
                 time_ns: frame.time_ns,
@@ -319,6 +349,10 @@ impl FeatureTracker {
                 } else {
                     carried.flow_measured_ns
                 },
+                deck_normal_in_world: normal.unwrap_or(carried.deck_normal_in_world),
+                deck_normal_measured_ns: normal
+                    .map(|_| frame.time_ns)
+                    .or(carried.deck_normal_measured_ns),
             }),
         };
         verdict
@@ -360,6 +394,8 @@ mod tests {
                 height_m: Some(d),
                 centroid_measured_ns: 0,
                 flow_measured_ns: Some(0),
+                deck_normal_in_world: LEVEL_DECK_NORMAL_IN_WORLD,
+                deck_normal_measured_ns: None,
             }
         }
         fn samples(t0: f64, t1: f64) -> Vec<InertialSample> {
@@ -435,6 +471,7 @@ mod tests {
                 centroid_q: q.then_some(truth.centroid_q),
                 flow_w_per_s: w.then_some(truth.flow_w_per_s),
                 height_m: if d { truth.height_m } else { None },
+                deck_normal_in_body: None,
             }
         };
         // No q yet: nothing to track.
@@ -473,6 +510,7 @@ mod tests {
                 centroid_q: Some(truth.centroid_q),
                 flow_w_per_s: Some(truth.flow_w_per_s + flow_error),
                 height_m: truth.height_m,
+                deck_normal_in_body: None,
             }
         };
         let samples = Flight::samples(0.0, 3.0);
@@ -549,5 +587,75 @@ mod tests {
             (gate.max_carried_s..gate.max_carried_s + 0.04).contains(&by_age) && by_age < by_growth,
             "accepted after {by_age} s"
         );
+    }
+
+    #[test]
+    fn a_measured_deck_normal_carries_the_features_over_a_tilted_deck() {
+        // A deck tilted 10° (its normal n in world axes), the vehicle 3 m from its plane moving
+        // at constant velocity, level and not turning: the features at t from the truth.
+        let n = UnitQuaternion::from_euler_angles(0.15, -0.1, 0.0) * Vector3::z();
+        let start = Vector3::new(0.4, -0.3, 0.0) - 3.0 * n;
+        let velocity = Vector3::new(0.5, 0.2, 0.3);
+        let truth = |t: f64| {
+            let x = start + velocity * t; // the vehicle relative to the pad
+            let d = -n.dot(&x);
+            (-x / d, velocity / d, d)
+        };
+        let hover = InertialSample {
+            time_ns: 0,
+            gyro_in_body_radps: Vector3::zeros(),
+            specific_force_in_body_mps2: -GRAVITY_MPS2 * Vector3::z(),
+        };
+        let samples: Vec<InertialSample> = (1..=1000)
+            .map(|k| InertialSample {
+                time_ns: k * 1_000_000,
+                ..hover
+            })
+            .collect();
+        let (c, w, d) = truth(0.0);
+        let frame = FrameFeatures {
+            time_ns: 0,
+            world_from_body: UnitQuaternion::identity(),
+            centroid_q: Some(c),
+            flow_w_per_s: Some(w),
+            height_m: Some(d),
+            deck_normal_in_body: Some(n),
+        };
+        let carried_error = |frame: &FrameFeatures| {
+            let mut tracker = FeatureTracker::new(false);
+            tracker.update(frame, &[]);
+            let carried = tracker
+                .state()
+                .unwrap()
+                .propagated(&samples, 400_000_000, false);
+            let (c, _, d) = truth(0.4);
+            let eta_error = carried
+                .measurement()
+                .deck_normal_in_body
+                .angle(&UnitVector3::new_normalize(n));
+            (
+                (carried.centroid_in_world - c).norm() / c.norm(),
+                (carried.height_m.unwrap() - d).abs() / d,
+                eta_error,
+            )
+        };
+        let (q_error, d_error, eta_error) = carried_error(&frame);
+        assert!(q_error < 1e-3 && d_error < 1e-3, "{q_error} {d_error}");
+        assert!(eta_error < 1e-12);
+        let level = FrameFeatures {
+            deck_normal_in_body: None,
+            ..frame
+        };
+        let (q_error, d_error, eta_error) = carried_error(&level);
+        assert!(q_error > 5e-3 && d_error > 5e-3, "{q_error} {d_error}");
+        assert!(eta_error > 0.1);
+        // Held no longer than half a second: then the deck is taken as level again.
+        let mut tracker = FeatureTracker::new(false);
+        tracker.update(&frame, &[]);
+        let later = tracker
+            .state()
+            .unwrap()
+            .propagated(&samples, 600_000_000, false);
+        assert_eq!(later.deck_normal(), LEVEL_DECK_NORMAL_IN_WORLD);
     }
 }

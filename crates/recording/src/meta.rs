@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use deckland_vision::camera::CameraMount;
 use deckland_vision::flow::FlowEstimator;
-use deckland_vision::perception::PerceptionSettings;
+use deckland_vision::perception::{DeckNormalSource, PerceptionSettings};
 
 use crate::error::RecordingError;
 
@@ -57,6 +57,9 @@ struct RawPerception {
     pyramid_levels: usize,
     predict_tracks: bool,
     square_side_m: f64,
+    /// `"attitude"` (the default, left out) or `"image"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    deck_normal: Option<String>,
 }
 
 impl RecordingMeta {
@@ -81,6 +84,10 @@ impl RecordingMeta {
                 pyramid_levels: s.pyramid_levels,
                 predict_tracks: s.predict_tracks,
                 square_side_m: s.square_side_m,
+                deck_normal: match s.deck_normal {
+                    DeckNormalSource::Attitude => None,
+                    DeckNormalSource::Image { .. } => Some("image".to_string()),
+                },
             }),
         };
         let header = "# A deckland recording (format 1): frames, IMU, calibration and mount.\n";
@@ -132,6 +139,16 @@ impl RecordingMeta {
                     pyramid_levels: p.pyramid_levels,
                     predict_tracks: p.predict_tracks,
                     square_side_m: p.square_side_m,
+                    deck_normal: match p.deck_normal.as_deref() {
+                        None | Some("attitude") => DeckNormalSource::Attitude,
+                        Some("image") => DeckNormalSource::IMAGE,
+                        Some(other) => {
+                            return Err(RecordingError::file(
+                                path,
+                                format!("perception.deck_normal {other:?}: expected \"attitude\" or \"image\""),
+                            ));
+                        }
+                    },
                 })
             })
             .transpose()?;

@@ -17,7 +17,7 @@ use deckland_ibvs::InertialSample;
 use deckland_recording::{Recording, RecordingMeta, RecordingWriter, write_png};
 use deckland_vision::camera::{BrownConrady, CameraCalibration, CameraMount, PinholeIntrinsics};
 use deckland_vision::flow::FlowEstimator;
-use deckland_vision::perception::PerceptionSettings;
+use deckland_vision::perception::{DeckNormalSource, PerceptionSettings};
 
 fn calibration() -> CameraCalibration {
     CameraCalibration {
@@ -49,6 +49,7 @@ fn meta() -> RecordingMeta {
             pyramid_levels: 2,
             predict_tracks: false,
             square_side_m: 0.7,
+            deck_normal: DeckNormalSource::IMAGE,
         }),
     }
 }

@@ -398,7 +398,11 @@ impl Simulation {
             self.source.deliver(time_ns, &mut self.stack);
         }
         // The landing gear against the deck: how the run ends once it has touched.
-        if (self.world.near_deck() || self.cut_ns.is_some())
+        // Before the first contact and the cut nothing can happen unless the gear is in reach.
+        let watching = self.world.gear_in_reach()
+            || self.cut_ns.is_some()
+            || self.contact.first_contact().is_some();
+        if watching
             && let truth = self.world.truth(time_ns)
             && let Some(outcome) =
                 self.contact

@@ -136,6 +136,9 @@ pub(crate) struct World {
     /// The vehicle was within [`NEAR_DECK_M`] of the deck when last looked at: only then are
     /// the landing gear and the deck checked every step.
     near_deck: Cell<bool>,
+    /// Some contact point was within reach of the deck at the start of the last physics step
+    /// (see `contact::surface_in_reach`).
+    gear_in_reach: bool,
 }
 
 /// Within this height of the deck (m) the landing gear is checked against it every physics
@@ -188,6 +191,7 @@ impl World {
             near_deck: Cell::new(
                 deck_at_start.height_above_m(&body_position_at_start) < NEAR_DECK_M,
             ),
+            gear_in_reach: false,
         })
     }
 
@@ -217,8 +221,11 @@ impl World {
     }
 
     /// Whether the vehicle was near the deck when last looked at.
-    pub(crate) fn near_deck(&self) -> bool {
-        self.near_deck.get()
+    /// Some contact point was within reach of the deck (a few centimetres) at the start of the
+    /// last physics step: a point cannot come from further than that to touching in one step,
+    /// so the landing gear need not be looked at otherwise.
+    pub(crate) fn gear_in_reach(&self) -> bool {
+        self.gear_in_reach
     }
 
     /// Everything at `time_ns`.
@@ -320,6 +327,7 @@ impl World {
         } else {
             None
         };
+        self.gear_in_reach = surface.is_some();
         let wind = match self.air.as_mut() {
             Some(air) if self.windy => {
                 let (deck, cache) = (&self.deck, &self.deck_cache);

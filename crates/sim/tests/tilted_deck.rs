@@ -12,7 +12,7 @@ use deckland_ibvs::{RelativePose, VisualMeasurement};
 use deckland_sim::camera::{CameraView, RenderSettings, Renderer, SeaSurface, frame_truth};
 use deckland_vision::camera::CameraMount;
 use deckland_vision::image::RgbImageRef;
-use deckland_vision::perception::{FrameContext, Perception, PerceptionConfig};
+use deckland_vision::perception::{DeckNormalSource, FrameContext, Perception, PerceptionConfig};
 use deckland_vision::target::TargetLayout;
 use image::RgbImage;
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
@@ -103,10 +103,25 @@ fn tilted_views() -> Vec<(CameraView, f64, f64)> {
 /// The worst relative error of q over the tilted views, with η from `eta` (view → η in body).
 #[allow(clippy::print_stderr, reason = "the test prints what it measured")]
 fn worst_q_error(eta: impl Fn(&CameraView) -> Vector3<f64>, label: &str) -> f64 {
+    worst_errors(eta, DeckNormalSource::Attitude, label).0
+}
+
+/// The worst relative error of q and the worst angle of the η used (rad) over the tilted
+/// views, with η from `eta` and the pipeline's `source`.
+#[allow(clippy::print_stderr, reason = "the test prints what it measured")]
+fn worst_errors(
+    eta: impl Fn(&CameraView) -> Vector3<f64>,
+    source: DeckNormalSource,
+    label: &str,
+) -> (f64, f64) {
     let model = camera();
     let renderer = renderer(SeaSurface::Level { down_m: 0.0 });
-    let mut perception =
-        Perception::new(model, CameraMount::default(), PerceptionConfig::default());
+    let config = PerceptionConfig {
+        deck_normal: source,
+        ..PerceptionConfig::default()
+    };
+    let mut perception = Perception::new(model, CameraMount::default(), config);
+    let mut worst_eta = 0.0f64;
     let mut frame = RgbImage::new(1, 1);
     let mut worst = 0.0f64;
     for (k, (view, roll, pitch)) in tilted_views().iter().enumerate() {
@@ -142,14 +157,20 @@ fn worst_q_error(eta: impl Fn(&CameraView) -> Vector3<f64>, label: &str) -> f64 
         assert_eq!(m.landmarks_seen, 4, "view {k}");
         let q_true = true_features(view).centroid_q;
         let error = (m.q_in_body.unwrap() - q_true).norm() / q_true.norm();
+        let eta_error = m
+            .eta_in_body
+            .angle(&true_features(view).deck_normal_in_body);
         eprintln!(
-            "{label}: deck roll {roll:+}°, pitch {pitch:+}°, {:.0} m up: q error {:.3} % of |q|",
+            "{label}: deck roll {roll:+}°, pitch {pitch:+}°, {:.0} m up: q error {:.3} % of |q|, \
+             η off by {:.2}°",
             true_features(view).height_m.unwrap(),
-            100.0 * error
+            100.0 * error,
+            eta_error.to_degrees()
         );
         worst = worst.max(error);
+        worst_eta = worst_eta.max(eta_error);
     }
-    worst
+    (worst, worst_eta)
 }
 
 #[test]
@@ -171,6 +192,20 @@ fn the_level_deck_assumption_misreads_q_on_a_tilted_deck() {
     // With the square near the middle of the frame a 10° tilt misreads q by a few per cent of
     // |q| (|q| ≥ 1: its component along η is 1), ten times the tolerance above.
     assert!(worst > 0.02, "worst q error {worst}");
+}
+
+#[test]
+fn the_deck_normal_from_the_image_recovers_most_of_the_tilt() {
+    let attitude_eta =
+        |view: &CameraView| deck_normal_in_body(&view.world_from_body, &LEVEL_DECK_NORMAL_IN_WORLD);
+    let (q_level, eta_level) = worst_errors(attitude_eta, DeckNormalSource::Attitude, "η = Rᵀe3");
+    let (q_image, eta_image) = worst_errors(attitude_eta, DeckNormalSource::IMAGE, "η fused");
+    // Up to 14° of tilt (10° roll and 10° pitch) with the attitude alone; fused with the
+    // square's plane, η is within 0.3° at 2 m and about 2° at 6 m (the corners are good to
+    // 0.04–0.06 px here, the option assumes 0.1), and q is several times better.
+    assert!(eta_level > 9f64.to_radians(), "{eta_level}");
+    assert!(eta_image < 3f64.to_radians(), "{eta_image} vs {eta_level}");
+    assert!(q_image < 0.3 * q_level, "{q_image} vs {q_level}");
 }
 
 #[test]

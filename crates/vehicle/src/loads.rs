@@ -126,10 +126,11 @@ impl LandingGear {
     ) -> (Vector3<f64>, Vector3<f64>) {
         let (mut force, mut torque) = (Vector3::zeros(), Vector3::zeros());
         for point in &self.contact_points_in_body_m {
-            let (contact, geometry) = point_contact(state, surface, elapsed_s, point);
-            if !(contact.touching()) {
+            // Most points are above the deck most of the time: their velocities are not needed.
+            if !touching_at(state, surface, elapsed_s, point) {
                 continue;
             }
+            let (contact, geometry) = point_contact(state, surface, elapsed_s, point);
             let normal_force = (self.stiffness_n_per_m * contact.depth_m
                 + self.damping_n_per_mps * contact.normal_speed_mps)
                 .max(0.0);
@@ -184,6 +185,25 @@ impl PointContact {
 struct ContactGeometry {
     normal_in_world: Vector3<f64>,
     slip_velocity_in_world_mps: Vector3<f64>,
+}
+
+/// Whether the point touches, computed exactly as [`point_contact`] does (so the skipped
+/// points are exactly the ones it would report not touching).
+fn touching_at(
+    state: &RigidBodyState,
+    surface: &ContactSurface,
+    elapsed_s: f64,
+    point_in_body_m: &Vector3<f64>,
+) -> bool {
+    let lever_in_world = state.world_from_body.transform_vector(point_in_body_m);
+    let point = state.position_in_world_m + lever_in_world;
+    let deck_point = surface.position_in_world_m + surface.velocity_in_world_mps * elapsed_s;
+    let in_deck = surface
+        .world_from_surface
+        .inverse_transform_vector(&(point - deck_point));
+    in_deck.z > 0.0
+        && in_deck.x.abs() <= surface.half_size_m.x
+        && in_deck.y.abs() <= surface.half_size_m.y
 }
 
 fn point_contact(

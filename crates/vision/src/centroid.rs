@@ -9,8 +9,14 @@
 //!
 //! The same points give the height: two corners a side `s` apart on the deck are `s/d` apart on
 //! that plane (`s√2/d` across a diagonal), so `d` follows from the square's known size.
+//!
+//! The deck's own normal follows from the four corners alone ([`deck_normal_from_square`]): the
+//! corners `P_i = λ_i p_i` of a square (of any parallelogram) satisfy `P_0 + P_2 = P_1 + P_3`
+//! (the diagonals bisect each other), three linear equations that fix the depths `λ_i` up to
+//! one scale; the diagonals' cross product is then the plane's normal. This is the square's
+//! homography reduced to what the law needs, η, without the attitude's level-deck assumption.
 
-use nalgebra::{Point2, Vector3};
+use nalgebra::{Matrix3, Point2, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
 
@@ -67,6 +73,89 @@ pub fn height_from_square(
         }
     }
     (count > 0).then(|| sum / count as f64)
+}
+
+/// The deck plane's normal measured from the square's corners: η in body axes, pointing from
+/// the camera toward the deck, and how well the corners determine it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SquarePlane {
+    /// The plane's unit normal in the body frame, toward the deck.
+    pub normal_in_body: Vector3<f64>,
+    /// The normal's standard deviation (rad) per pixel of independent noise on each corner
+    /// coordinate: first-order, from central differences of the solution.
+    pub sigma_rad_per_px: f64,
+    /// How far the recovered shape is from a square: the larger of `|cos|` of the angle between
+    /// its diagonals and the relative difference of their lengths (0 for a square).
+    pub squareness_error: f64,
+}
+
+/// The deck's normal from all four corner pixels of the square in cyclic order; `None` unless
+/// all four are seen, their rays are independent and the recovered corners lie in front of the
+/// camera.
+pub fn deck_normal_from_square(
+    camera: &CameraModel,
+    mount: &CameraMount,
+    corners_px: &[Option<Point2<f64>>; 4],
+) -> Option<SquarePlane> {
+    let pixels = [
+        corners_px[0]?,
+        corners_px[1]?,
+        corners_px[2]?,
+        corners_px[3]?,
+    ];
+    let (normal, squareness_error) = plane_through(camera, mount, &pixels)?;
+    // First-order uncertainty: each coordinate moved ±half a pixel.
+    const STEP_PX: f64 = 0.5;
+    let mut variance = 0.0;
+    for corner in 0..4 {
+        for axis in 0..2 {
+            let moved = |sign: f64| {
+                let mut p = pixels;
+                p[corner][axis] += sign * STEP_PX;
+                plane_through(camera, mount, &p).map(|(n, _)| n)
+            };
+            let (Some(plus), Some(minus)) = (moved(1.0), moved(-1.0)) else {
+                return None;
+            };
+            variance += (plus.angle(&minus) / (2.0 * STEP_PX)).powi(2);
+        }
+    }
+    Some(SquarePlane {
+        normal_in_body: normal,
+        sigma_rad_per_px: variance.sqrt(),
+        squareness_error,
+    })
+}
+
+/// The plane through the four corners seen at `pixels` (parallelogram constraint) and the
+/// recovered shape's distance from a square.
+fn plane_through(
+    camera: &CameraModel,
+    mount: &CameraMount,
+    pixels: &[Point2<f64>; 4],
+) -> Option<(Vector3<f64>, f64)> {
+    let mut bearings = [Vector3::zeros(); 4];
+    for (bearing, pixel) in bearings.iter_mut().zip(pixels) {
+        *bearing = mount.direction_in_body(&camera.pixel_to_ray(pixel)?.into_inner());
+    }
+    let [b0, b1, b2, b3] = bearings;
+    // λ1 b1 − λ2 b2 + λ3 b3 = b0 with λ0 = 1.
+    let system = Matrix3::from_columns(&[b1, -b2, b3]);
+    let depths = system.lu().solve(&b0)?;
+    if !depths.iter().all(|&l| l > 0.0) {
+        return None;
+    }
+    let corners = [b0, b1 * depths.x, b2 * depths.y, b3 * depths.z];
+    let diagonal_a = corners[2] - corners[0];
+    let diagonal_b = corners[3] - corners[1];
+    let mut normal = diagonal_a.cross(&diagonal_b).try_normalize(1e-12)?;
+    if normal.dot(&corners[0]) < 0.0 {
+        normal = -normal;
+    }
+    let (la, lb) = (diagonal_a.norm(), diagonal_b.norm());
+    let squareness_error =
+        (diagonal_a.dot(&diagonal_b).abs() / (la * lb)).max((la - lb).abs() / (0.5 * (la + lb)));
+    Some((normal, squareness_error))
 }
 
 /// `s_i = p_i / (ηᵀ p_i)` for each seen corner; `None` if a seen corner's ray misses the deck.
@@ -149,5 +238,65 @@ mod tests {
         assert!((from_side - d).abs() < 1e-9, "{from_side} vs {d}");
         side[1] = None;
         assert!(height_from_square(&camera, &mount, &side, &eta, 0.8).is_none());
+    }
+
+    #[test]
+    fn the_square_gives_the_tilted_decks_normal_and_its_uncertainty() {
+        let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
+        let lens = BrownConrady {
+            k1: -0.05,
+            ..BrownConrady::none()
+        };
+        let camera = CameraModel::new(k, lens).unwrap();
+        let mount = CameraMount::default();
+        let world_from_body = UnitQuaternion::from_euler_angles(0.1, -0.15, 0.6);
+        let body = Vector3::new(-0.4, 0.1, -3.0);
+        let centre = Vector3::new(0.0, 0.3, 0.0);
+        let pixels_of = |world_from_deck: UnitQuaternion<f64>, side_m: f64| {
+            let h = 0.5 * side_m;
+            [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| {
+                let corner = centre + world_from_deck * Vector3::new(x, y, 0.0);
+                let in_body = world_from_body.inverse_transform_vector(&(corner - body));
+                camera.project(&mount.point_in_camera(&in_body))
+            })
+        };
+        for (roll, pitch) in [(0.0, 0.0), (10.0, 0.0), (0.0, -10.0), (8.0, 12.0)] {
+            let world_from_deck = UnitQuaternion::from_euler_angles(
+                f64::to_radians(roll),
+                f64::to_radians(pitch),
+                0.4,
+            );
+            let truth = world_from_body.inverse_transform_vector(&(world_from_deck * Vector3::z()));
+            let plane =
+                deck_normal_from_square(&camera, &mount, &pixels_of(world_from_deck, 0.8)).unwrap();
+            assert!(
+                plane.normal_in_body.angle(&truth) < 1e-9,
+                "roll {roll}, pitch {pitch}: {:?} vs {truth:?}",
+                plane.normal_in_body
+            );
+            assert!(plane.squareness_error < 1e-9);
+            // About 85 px across at 3 m: foreshortening is a weak cue, and a pixel of noise on
+            // every corner coordinate tilts the normal by several degrees; a square half the
+            // size, by more.
+            assert!(
+                (0.03..0.3).contains(&plane.sigma_rad_per_px),
+                "σ {}",
+                plane.sigma_rad_per_px
+            );
+            let small =
+                deck_normal_from_square(&camera, &mount, &pixels_of(world_from_deck, 0.4)).unwrap();
+            assert!(small.sigma_rad_per_px > 1.5 * plane.sigma_rad_per_px);
+        }
+        // A rectangle is no square; three corners give no plane.
+        let level = UnitQuaternion::identity();
+        let mut stretched = pixels_of(level, 0.8);
+        let wide = pixels_of(level, 1.2);
+        stretched[1] = wide[1];
+        stretched[2] = wide[2];
+        let kite = deck_normal_from_square(&camera, &mount, &stretched);
+        assert!(kite.is_none_or(|p| p.squareness_error > 0.05), "{kite:?}");
+        let mut three = pixels_of(level, 0.8);
+        three[3] = None;
+        assert!(deck_normal_from_square(&camera, &mount, &three).is_none());
     }
 }

@@ -10,7 +10,7 @@
 use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
-use crate::centroid::{centroid_feature, height_from_square};
+use crate::centroid::{SquarePlane, centroid_feature, deck_normal_from_square, height_from_square};
 use crate::error::VisionError;
 use crate::features::{AnnulusGrid, SelectionParams, SelectionScratch, select_points};
 use crate::flow::{BearingPair, FlowContext, FlowEstimator, FlowScratch, estimate_w};
@@ -40,6 +40,79 @@ pub struct PerceptionConfig {
     /// instead of where it was: Lucas–Kanade then starts near its answer and needs fewer
     /// iterations, and a sharp turn between frames does not outrun the pyramid.
     pub predict_tracks: bool,
+    /// Where η, the deck plane's normal, comes from.
+    pub deck_normal: DeckNormalSource,
+}
+
+/// Where η, the deck plane's normal in body axes, comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DeckNormalSource {
+    /// As given in the [`FrameContext`]: the attitude turning the deck's normal in world axes
+    /// into body axes (`Rᵀe3`, the paper's level platform).
+    Attitude,
+    /// The attitude's η fused with the normal measured from the square's four corners
+    /// ([`deck_normal_from_square`]), each weighted by its inverse variance: the image's from
+    /// its sensitivity to `corner_noise_px`, the attitude's from `deck_tilt_sigma_rad`, how far
+    /// the deck is expected to tilt from level. Far away the square's foreshortening says little
+    /// and the attitude wins; near the deck the image does.
+    Image {
+        /// Standard deviation of each corner coordinate (px).
+        corner_noise_px: f64,
+        /// Standard deviation of the deck's tilt from level (rad).
+        deck_tilt_sigma_rad: f64,
+    },
+}
+
+impl DeckNormalSource {
+    /// The image option with the defaults: corners to 0.1 px (the detector's corners err by
+    /// 0.04–0.06 px RMS per coordinate on rendered frames 2–6 m over a tilted deck; twice
+    /// that leaves room for real optics) and a deck tilting 5° (a patrol boat's roll at sea
+    /// state 4 is about 3° RMS).
+    pub const IMAGE: Self = Self::Image {
+        corner_noise_px: 0.1,
+        deck_tilt_sigma_rad: 5.0 * std::f64::consts::PI / 180.0,
+    };
+
+    /// A short name for files and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Attitude => "attitude",
+            Self::Image { .. } => "image",
+        }
+    }
+}
+
+/// A square whose recovered shape is further than this from a square (see
+/// [`SquarePlane::squareness_error`]) is a bad detection, not a tilted deck: its normal is not
+/// used.
+const MAX_SQUARENESS_ERROR: f64 = 0.1;
+
+/// η from the attitude's `attitude_eta` and the image's `plane`, as `source` says; the image's
+/// plane when it took part.
+fn fused_deck_normal(
+    source: DeckNormalSource,
+    attitude_eta: &Vector3<f64>,
+    plane: Option<SquarePlane>,
+) -> (Vector3<f64>, Option<SquarePlane>) {
+    let DeckNormalSource::Image {
+        corner_noise_px,
+        deck_tilt_sigma_rad,
+    } = source
+    else {
+        return (*attitude_eta, None);
+    };
+    match plane {
+        Some(plane) if plane.squareness_error <= MAX_SQUARENESS_ERROR => {
+            let image_sigma_rad = plane.sigma_rad_per_px * corner_noise_px;
+            let image_weight = 1.0 / (image_sigma_rad * image_sigma_rad).max(1e-12);
+            let attitude_weight = 1.0 / (deck_tilt_sigma_rad * deck_tilt_sigma_rad).max(1e-12);
+            let fused = (attitude_eta * attitude_weight + plane.normal_in_body * image_weight)
+                .try_normalize(1e-12)
+                .unwrap_or(*attitude_eta);
+            (fused, Some(plane))
+        }
+        _ => (*attitude_eta, None),
+    }
 }
 
 impl PerceptionConfig {
@@ -74,6 +147,8 @@ pub struct PerceptionSettings {
     pub predict_tracks: bool,
     /// Side of the red square (m).
     pub square_side_m: f64,
+    /// Where η comes from.
+    pub deck_normal: DeckNormalSource,
 }
 
 impl Default for PerceptionSettings {
@@ -87,6 +162,7 @@ impl Default for PerceptionSettings {
             pyramid_levels: c.lk.levels,
             predict_tracks: c.predict_tracks,
             square_side_m: c.square_side_m,
+            deck_normal: c.deck_normal,
         }
     }
 }
@@ -98,6 +174,7 @@ impl PerceptionSettings {
             derotate: self.derotate,
             square_side_m: self.square_side_m,
             predict_tracks: self.predict_tracks,
+            deck_normal: self.deck_normal,
             ..PerceptionConfig::default()
         }
         .with_estimator(self.estimator);
@@ -122,6 +199,7 @@ impl Default for PerceptionConfig {
             // The paper's target.
             square_side_m: 1.0,
             predict_tracks: true,
+            deck_normal: DeckNormalSource::Attitude,
         }
     }
 }
@@ -177,8 +255,11 @@ pub struct FrameMeasurement {
     /// Height above the deck from the square's apparent size (m), or why not (two corners
     /// suffice).
     pub height_m: Result<f64, Missing>,
-    /// Deck normal in the body frame, as given.
+    /// η, the deck normal in the body frame this frame's features used: as given, or fused
+    /// with the image's ([`DeckNormalSource::Image`]).
     pub eta_in_body: Vector3<f64>,
+    /// The deck plane measured from the square, when it took part in `eta_in_body`.
+    pub image_plane: Option<SquarePlane>,
     /// Points tracked from the previous frame.
     pub points_tracked: usize,
     /// Corners of the red square seen.
@@ -296,7 +377,7 @@ impl Perception {
                 actual: frame.pixels.len(),
             });
         }
-        let eta = imu.deck_normal_in_body;
+        let attitude_eta = imu.deck_normal_in_body;
         let Self {
             camera,
             mount,
@@ -364,6 +445,11 @@ impl Perception {
         })?;
         let corners_px = square.map_or([None; 4], |s| s.corners_px);
         let landmarks_seen = corners_px.iter().filter(|c| c.is_some()).count();
+        let image_plane = match config.deck_normal {
+            DeckNormalSource::Attitude => None,
+            DeckNormalSource::Image { .. } => deck_normal_from_square(camera, mount, &corners_px),
+        };
+        let (eta, image_plane) = fused_deck_normal(config.deck_normal, &attitude_eta, image_plane);
         let (q, height_m) = match square {
             None => (Err(Missing::NoTarget), Err(Missing::NoTarget)),
             Some(_) => (
@@ -489,6 +575,7 @@ impl Perception {
             w_in_body_per_s: w,
             height_m,
             eta_in_body: eta,
+            image_plane,
             points_tracked,
             landmarks_seen,
             corners_px,

@@ -15,6 +15,8 @@
 //! points = 300               # flow points per frame (camera)
 //! pyramid_levels = 3         # Lucas–Kanade pyramid levels (camera)
 //! predict_tracks = true      # start each track where the gyro and the last W carry it (camera)
+//! deck_normal = "attitude"   # attitude | image: η from the attitude (a level deck) or fused
+//!                            # with the deck plane measured from the square's corners (camera)
 //! compare_without_derotation = false  # also measure W without derotation, for the summary
 //! gps_hz = 10                # GPS fix rate (sensors)
 //! gps_position_noise_m = 0.05
@@ -28,7 +30,7 @@ use serde::Deserialize;
 use deckland_flight::{Compensation, Tracking};
 use deckland_ibvs::FlowGate;
 use deckland_vision::flow::FlowEstimator;
-use deckland_vision::perception::PerceptionSettings;
+use deckland_vision::perception::{DeckNormalSource, PerceptionSettings};
 
 use crate::scenario::error::{ScenarioError, check, invalid};
 use crate::sensors::gps::GpsSpec;
@@ -48,6 +50,13 @@ enum RawCompensation {
     None,
     Gyro,
     Imu,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawDeckNormal {
+    Attitude,
+    Image,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
@@ -73,6 +82,7 @@ pub(crate) struct RawMeasurement {
     points: i64,
     pyramid_levels: i64,
     predict_tracks: bool,
+    deck_normal: RawDeckNormal,
     compare_without_derotation: bool,
     gps_hz: i64,
     gps_position_noise_m: f64,
@@ -108,6 +118,10 @@ impl Default for RawMeasurement {
             points: perception.points as i64,
             pyramid_levels: perception.pyramid_levels as i64,
             predict_tracks: perception.predict_tracks,
+            deck_normal: match perception.deck_normal {
+                DeckNormalSource::Attitude => RawDeckNormal::Attitude,
+                DeckNormalSource::Image { .. } => RawDeckNormal::Image,
+            },
             compare_without_derotation: false,
             gps_hz: 10,
             // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.
@@ -323,6 +337,10 @@ pub(crate) fn validate(
                         pyramid_levels: m.pyramid_levels as usize,
                         predict_tracks: m.predict_tracks,
                         square_side_m,
+                        deck_normal: match m.deck_normal {
+                            RawDeckNormal::Attitude => DeckNormalSource::Attitude,
+                            RawDeckNormal::Image => DeckNormalSource::IMAGE,
+                        },
                     },
                     compare_without_derotation: m.compare_without_derotation,
                 },
