@@ -86,6 +86,41 @@ pub(crate) fn surface_in_reach(
     (nearest_m < CONTACT_RANGE_M).then(|| contact_surface(deck, half_size_m))
 }
 
+/// The largest relative acceleration (m/s²) of a contact point along the deck's normal that
+/// [`gear_may_reach`] allows for between two looks: full thrust, the attitude loop's angular
+/// accelerations on a rotor hub's lever and the deck's own heave and turning, with room to
+/// spare.
+const MAX_CLOSING_ACCELERATION_MPS2: f64 = 100.0;
+
+/// Whether some contact point may come within [`CONTACT_RANGE_M`] of the deck's plane in the
+/// next `look_ahead_s`, from the vehicle's and the deck's state now: the nearest point's height
+/// less the most it can close at the present relative speeds (of the body, its rotation on the
+/// points' levers, and the deck's rotation) with [`MAX_CLOSING_ACCELERATION_MPS2`] on top. When
+/// this is false, [`surface_in_reach`] stays `None` at every step until the next look, so the
+/// deck need not be evaluated at each physics step.
+pub(crate) fn gear_may_reach(
+    gear: &LandingGear,
+    body: &RigidBodyState,
+    deck: &DeckState,
+    look_ahead_s: f64,
+) -> bool {
+    let normal = deck.normal_in_world();
+    let mut nearest_m = f64::INFINITY;
+    let mut lever_m = 0.0f64;
+    for p in &gear.contact_points_in_body_m {
+        let point = body.position_in_world_m + body.world_from_body.transform_vector(p);
+        nearest_m = nearest_m.min(normal.dot(&(deck.position_in_world_m - point)));
+        lever_m = lever_m.max(p.norm());
+    }
+    let offset_m = (body.position_in_world_m - deck.position_in_world_m).norm();
+    let closing_mps = (body.velocity_in_world_mps - deck.velocity_in_world_mps).norm()
+        + body.angular_velocity_in_body_radps.norm() * lever_m
+        + deck.angular_velocity_in_world_radps.norm() * (offset_m + lever_m)
+        + MAX_CLOSING_ACCELERATION_MPS2 * look_ahead_s;
+    // A centimetre of slack over the bound, and never trusted when the state is not finite.
+    !(nearest_m - closing_mps * look_ahead_s >= CONTACT_RANGE_M + 0.01)
+}
+
 /// Watches the contact and decides how the run ends.
 #[derive(Debug, Clone)]
 pub(crate) struct ContactMonitor {
@@ -337,6 +372,79 @@ mod tests {
         assert_eq!(
             monitor().observe(0, &tilted, &deck, None),
             Some(LandingOutcome::Collision)
+        );
+    }
+
+    #[test]
+    fn the_gear_never_reaches_the_deck_between_looks_that_said_it_could_not() {
+        // Vehicles tumbling and closing on a heaving, rolling deck at up to 6 m/s, 12 rad/s,
+        // accelerating at up to 3 g linearly and 60 rad/s² in rotation (more than the autopilot
+        // gives): whenever some step within a look-ahead has the gear in reach, the look at its
+        // start said it might be.
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Uniform};
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(12);
+        let unit = Uniform::new(-1.0, 1.0).unwrap();
+        let gear = LandingGear::IRIS;
+        let look_ahead_s = 0.0087;
+        let (mut quiet, mut reached) = (0, 0);
+        for _ in 0..4000 {
+            let mut v = || {
+                Vector3::new(
+                    unit.sample(&mut rng),
+                    unit.sample(&mut rng),
+                    unit.sample(&mut rng),
+                )
+            };
+            let velocity = v() * 6.0;
+            let rate = v() * 12.0;
+            let acceleration = v() * 30.0;
+            let angular_acceleration = v() * 60.0;
+            let deck_rate = v() * 0.3;
+            let deck_velocity = v() * 2.0;
+            let tilt = v() * 0.8;
+            let height_m = 0.3 + 0.3 * v().x;
+            let start = RigidBodyState {
+                position_in_world_m: Vector3::new(0.0, 0.0, -height_m),
+                velocity_in_world_mps: velocity,
+                world_from_body: UnitQuaternion::from_scaled_axis(tilt),
+                angular_velocity_in_body_radps: rate,
+            };
+            let deck_at = |t: f64| DeckState {
+                position_in_world_m: deck_velocity * t,
+                velocity_in_world_mps: deck_velocity,
+                acceleration_in_world_mps2: Vector3::zeros(),
+                world_from_deck: UnitQuaternion::from_scaled_axis(deck_rate * t),
+                angular_velocity_in_world_radps: deck_rate,
+            };
+            let may = gear_may_reach(&gear, &start, &deck_at(0.0), look_ahead_s);
+            let within = (0..=8).any(|ms| {
+                let t = ms as f64 * 1e-3;
+                let body = RigidBodyState {
+                    position_in_world_m: start.position_in_world_m
+                        + velocity * t
+                        + acceleration * (0.5 * t * t),
+                    velocity_in_world_mps: velocity + acceleration * t,
+                    world_from_body: start.world_from_body
+                        * UnitQuaternion::from_scaled_axis(
+                            rate * t + angular_acceleration * (0.5 * t * t),
+                        ),
+                    angular_velocity_in_body_radps: rate + angular_acceleration * t,
+                };
+                surface_in_reach(&gear, &body, &deck_at(t), Vector2::new(5.0, 3.0)).is_some()
+            });
+            assert!(may || !within, "missed: {start:?}");
+            if within {
+                reached += 1;
+            }
+            if !may {
+                quiet += 1;
+            }
+        }
+        // The check is not vacuous: both kinds of case occur.
+        assert!(
+            reached > 100 && quiet > 100,
+            "{reached} reached, {quiet} quiet"
         );
     }
 }

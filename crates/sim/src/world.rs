@@ -21,7 +21,7 @@ use deckland_vessel::{
 };
 
 use crate::air::Air;
-use crate::contact::surface_in_reach;
+use crate::contact::{gear_may_reach, surface_in_reach};
 use crate::outcome::SimError;
 use crate::rng::{RngStream, stream_rng};
 use crate::scenario::{DeckSpec, Scenario};
@@ -133,18 +133,15 @@ pub(crate) struct World {
     /// The deck's state at the last instant asked for (the step and the truth of one instant
     /// share it: an irregular sea costs a microsecond to evaluate).
     deck_cache: Cell<Option<(u64, DeckState)>>,
-    /// The vehicle was within [`NEAR_DECK_M`] of the deck when last looked at: only then are
-    /// the landing gear and the deck checked every step.
+    /// Some contact point could come within reach of the deck before the next look
+    /// ([`gear_may_reach`]): only then are the landing gear and the deck checked every step.
     near_deck: Cell<bool>,
+    /// The longest time between two looks at the truth (s).
+    look_ahead_s: f64,
     /// Some contact point was within reach of the deck at the start of the last physics step
     /// (see `contact::surface_in_reach`).
     gear_in_reach: bool,
 }
-
-/// Within this height of the deck (m) the landing gear is checked against it every physics
-/// step; the truth is looked at least at every outer-loop tick, and a deck closes at a few m/s,
-/// so nothing is missed.
-pub(crate) const NEAR_DECK_M: f64 = 1.0;
 
 impl World {
     /// The world at the start of `scenario`: the vehicle at rest (or at its initial velocity)
@@ -161,7 +158,9 @@ impl World {
         body.velocity_in_world_mps = initial.velocity_in_world_mps;
         body.world_from_body = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), initial.yaw_rad);
         let step_s = scenario.rates.physics_step_ns() as f64 / 1e9;
-        let body_position_at_start = body.position_in_world_m;
+        // The truth is looked at every outer-loop tick: the longest gap between two looks, with
+        // a physics step either side.
+        let look_ahead_s = (1e9 / scenario.rates.control_hz as f64).ceil() * 1e-9 + 2.0 * step_s;
         let body_at_start = body;
         let quadrotor = Quadrotor::new(scenario.vehicle.clone(), body, step_s)?;
         let setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), &heading);
@@ -188,9 +187,13 @@ impl World {
             deck_half_size_m: scenario.target.deck_size_m * 0.5,
             motors_cut: false,
             deck_cache: Cell::new(None),
-            near_deck: Cell::new(
-                deck_at_start.height_above_m(&body_position_at_start) < NEAR_DECK_M,
-            ),
+            near_deck: Cell::new(gear_may_reach(
+                &scenario.vehicle.landing_gear,
+                &body_at_start,
+                &deck_at_start,
+                look_ahead_s,
+            )),
+            look_ahead_s,
             gear_in_reach: false,
         })
     }
@@ -220,7 +223,6 @@ impl World {
         cached_deck_state(self.deck.as_ref(), &self.deck_cache, time_ns)
     }
 
-    /// Whether the vehicle was near the deck when last looked at.
     /// Some contact point was within reach of the deck (a few centimetres) at the start of the
     /// last physics step: a point cannot come from further than that to touching in one step,
     /// so the landing gear need not be looked at otherwise.
@@ -232,8 +234,12 @@ impl World {
     pub(crate) fn truth(&self, time_ns: u64) -> TruthSnapshot {
         let deck = self.deck_at(time_ns);
         let body = *self.quadrotor.state();
-        self.near_deck
-            .set(deck.height_above_m(&body.position_in_world_m) < NEAR_DECK_M);
+        self.near_deck.set(gear_may_reach(
+            &self.quadrotor.params().landing_gear,
+            &body,
+            &deck,
+            self.look_ahead_s,
+        ));
         TruthSnapshot {
             time_ns,
             body,
