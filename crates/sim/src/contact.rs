@@ -118,7 +118,8 @@ pub(crate) fn gear_may_reach(
         + deck.angular_velocity_in_world_radps.norm() * (offset_m + lever_m)
         + MAX_CLOSING_ACCELERATION_MPS2 * look_ahead_s;
     // A centimetre of slack over the bound, and never trusted when the state is not finite.
-    !(nearest_m - closing_mps * look_ahead_s >= CONTACT_RANGE_M + 0.01)
+    let clearance_m = nearest_m - closing_mps * look_ahead_s - (CONTACT_RANGE_M + 0.01);
+    clearance_m.is_nan() || clearance_m < 0.0
 }
 
 /// Watches the contact and decides how the run ends.
