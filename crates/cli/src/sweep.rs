@@ -274,64 +274,7 @@ fn print_report(
     errln!("  wrote {}", out.display());
 }
 
-/// A summary's fields as `(dotted name, cell)` in the order they are serialised (serde_json keeps
-/// object keys in order with its `preserve_order` feature); the cells are its JSON values, exact
-/// numbers as in summary.json.
+/// A summary's fields as `(dotted name, cell)` in the order they are serialised.
 fn flatten_summary(summary: &RunSummary) -> anyhow::Result<Vec<(String, String)>> {
-    let value = serde_json::to_value(summary).context("serialising a run summary")?;
-    let mut cells = Vec::new();
-    flatten_value(&value, "", &mut cells);
-    Ok(cells)
-}
-
-/// `prefix.key` (or `key` at the top).
-fn join_name(prefix: &str, name: &str) -> String {
-    if prefix.is_empty() {
-        name.to_string()
-    } else {
-        format!("{prefix}.{name}")
-    }
-}
-
-/// Every scalar under `value` as `(dotted name, CSV cell)` (array elements by index); null is
-/// an empty cell.
-fn flatten_value(value: &serde_json::Value, prefix: &str, out: &mut Vec<(String, String)>) {
-    use serde_json::Value;
-    let cell = match value {
-        Value::Null => String::new(),
-        Value::Bool(b) => b.to_string(),
-        Value::Number(n) => n.to_string(),
-        Value::String(s) => s.clone(),
-        Value::Array(items) => {
-            for (i, item) in items.iter().enumerate() {
-                flatten_value(item, &join_name(prefix, &i.to_string()), out);
-            }
-            return;
-        }
-        Value::Object(fields) => {
-            for (name, field) in fields {
-                flatten_value(field, &join_name(prefix, name), out);
-            }
-            return;
-        }
-    };
-    out.push((prefix.to_string(), cell));
-}
-
-#[cfg(test)]
-mod tests {
-    #![allow(clippy::unwrap_used, reason = "tests fail loudly on purpose")]
-
-    use super::*;
-
-    #[test]
-    fn nested_json_flattens_in_written_order_with_dotted_names() {
-        let text = r#"{"z": 1, "a": {"y": null, "b": [true, 2.5]}, "m": "x"}"#;
-        let mut cells = Vec::new();
-        flatten_value(&serde_json::from_str(text).unwrap(), "", &mut cells);
-        let names: Vec<&str> = cells.iter().map(|(n, _)| n.as_str()).collect();
-        assert_eq!(names, ["z", "a.y", "a.b.0", "a.b.1", "m"]);
-        let values: Vec<&str> = cells.iter().map(|(_, c)| c.as_str()).collect();
-        assert_eq!(values, ["1", "", "true", "2.5", "x"]);
-    }
+    deckland_sim::summary_cells(summary).context("serialising a run summary")
 }

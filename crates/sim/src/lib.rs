@@ -17,6 +17,7 @@
 
 mod air;
 pub mod camera;
+pub mod campaign;
 mod contact;
 mod outcome;
 mod records;
@@ -48,7 +49,9 @@ pub use sensors::imu::{Imu, ImuSpec, Vibration};
 pub use sensors::latency::MeasurementTiming;
 pub use sensors::{FrameRecord, PipelineTimes, RecordedFrame};
 pub use simulation::{RecordedImu, Simulation, flight_config, run, scenario_convergence};
-pub use summary::{ErrorStats, FeatureErrors, RunSummary, TheoremCheck, VisionSummary};
+pub use summary::{
+    ErrorStats, FeatureErrors, RunSummary, TheoremCheck, VisionSummary, summary_cells,
+};
 pub use sweep::{SweepError, SweepGrid, SweepPoint, describe_point};
 pub use truth::TruthSnapshot;
 pub use world::build_deck;
