@@ -92,17 +92,28 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("out").join(&scenario.name));
-    // Everything is written beside the output directory and moved in at the end.
-    let staged = StagedDir::create(&out_dir, LAND_OUTPUTS)?;
+    land_scenario(&scenario, &out_dir, !args.no_plots, args.frames)
+}
 
-    let (result, wall_time_s) = if args.frames {
-        crate::on_worker_pool(None, || record_run(&scenario, staged.dir()))??
+/// Runs `scenario` and writes its outputs to `out_dir` (plots and a recording as asked), then
+/// prints the summary; `Ok(false)` when it did not land within its limits.
+pub fn land_scenario(
+    scenario: &Scenario,
+    out_dir: &Path,
+    with_plots: bool,
+    frames: bool,
+) -> anyhow::Result<bool> {
+    // Everything is written beside the output directory and moved in at the end.
+    let staged = StagedDir::create(out_dir, LAND_OUTPUTS)?;
+
+    let (result, wall_time_s) = if frames {
+        crate::on_worker_pool(None, || record_run(scenario, staged.dir()))??
     } else {
         let started = Instant::now();
-        let result = crate::on_worker_pool(None, || run_interruptibly(&scenario))??;
+        let result = crate::on_worker_pool(None, || run_interruptibly(scenario))??;
         (result, started.elapsed().as_secs_f64())
     };
-    let summary = RunSummary::new(&scenario, &result, wall_time_s);
+    let summary = RunSummary::new(scenario, &result, wall_time_s);
 
     if !result.convergence.holds() {
         {
@@ -116,10 +127,10 @@ pub fn run_land(args: &LandArgs) -> anyhow::Result<bool> {
         }
     }
 
-    write_outputs(staged.dir(), &scenario, &result, &summary, !args.no_plots)?;
+    write_outputs(staged.dir(), scenario, &result, &summary, with_plots)?;
     crate::interrupt::check()?;
     staged.commit()?;
-    print_summary(&scenario, &summary, &out_dir, !args.no_plots, args.frames)?;
+    print_summary(scenario, &summary, out_dir, with_plots, frames)?;
     // A tracking mission that flew its duration succeeded too.
     Ok((summary.landed && summary.within_limits)
         || summary.outcome == deckland_sim::LandingOutcome::Completed)

@@ -7,6 +7,8 @@
 
 #[macro_use]
 mod console;
+mod campaign;
+mod campaign_report;
 mod interrupt;
 mod land;
 mod output;
@@ -53,6 +55,10 @@ enum Command {
     /// Run a scenario over a grid of --set values (`--set seed=1,2,3`) in parallel, one CSV
     /// row per run.
     Sweep(sweep::SweepArgs),
+    /// Run a Monte-Carlo campaign: a scenario many times with randomised inputs, into
+    /// runs.csv, stats.json (success rate with its interval, percentiles) and report.html;
+    /// `campaign replay` and `campaign merge` for one run and for shards.
+    Campaign(campaign::CampaignArgs),
     /// List the built-in scenarios, or print one as TOML to start your own from.
     Scenarios {
         /// Print this built-in scenario's TOML instead of the list.
@@ -85,6 +91,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render::run_render(&args),
         Command::Perceive(args) => perceive::run_perceive(&args),
         Command::Sweep(args) => sweep::run_sweep(&args),
+        Command::Campaign(args) => campaign::run_campaign(&args),
         Command::Scenarios { name } => list_scenarios(name.as_deref()).map(|()| true),
     };
     match result {

@@ -198,7 +198,8 @@ impl Campaign {
     }
 
     /// Reads a campaign from `text` (`origin` names it in errors; a scenario path is relative to
-    /// `dir`) and checks its first [`CHECKED_DRAWS`] runs' scenarios.
+    /// `dir`). [`Campaign::check`] then checks its first runs' scenarios (after any change of
+    /// seed or run count).
     pub fn from_toml(text: &str, origin: &str, dir: Option<&Path>) -> Result<Self, CampaignError> {
         let file_error = |message: String| CampaignError::File {
             origin: origin.to_string(),
@@ -293,7 +294,6 @@ impl Campaign {
             inputs,
             seeds_per_run,
         };
-        campaign.check_draws()?;
         Ok(campaign)
     }
 
@@ -309,16 +309,16 @@ impl Campaign {
         Ok(self)
     }
 
-    /// The same campaign with seed `seed` (its first draws checked again).
+    /// The same campaign with seed `seed`.
     pub fn with_seed(mut self, seed: u64) -> Result<Self, CampaignError> {
         self.seed = seed;
-        self.check_draws()?;
         Ok(self)
     }
 
     /// Builds the scenarios of the first [`CHECKED_DRAWS`] runs: a key the scenario does not
-    /// have, or bounds that give an invalid value, stop the campaign before it starts.
-    fn check_draws(&self) -> Result<(), CampaignError> {
+    /// have, or bounds that give an invalid value, stop the campaign before it starts (a later
+    /// run's invalid draw is that run's error).
+    pub fn check(&self) -> Result<(), CampaignError> {
         for run in 0..self.runs.min(CHECKED_DRAWS) {
             let draw = self.draw(run);
             self.scenario(&draw).map_err(|source| {
