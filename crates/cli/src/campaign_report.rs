@@ -66,9 +66,19 @@ fn escape(text: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// A number to `digits` decimals, or to 3 significant digits when it is smaller than that
+/// shows.
 fn fmt(v: &Value, digits: usize) -> String {
-    v.as_f64()
-        .map_or_else(|| "–".to_string(), |v| format!("{v:.digits$}"))
+    v.as_f64().map_or_else(
+        || "–".to_string(),
+        |v| {
+            if v != 0.0 && v.abs() < 10f64.powi(-(digits as i32 - 1)) {
+                format!("{v:.2e}")
+            } else {
+                format!("{v:.digits$}")
+            }
+        },
+    )
 }
 
 fn percent(v: &Value) -> String {
@@ -339,7 +349,7 @@ fn histogram_svg(title: &str, values: &[(f64, bool)]) -> String {
         .max()
         .unwrap_or(1)
         .max(1);
-    let (pw, ph) = (W - LEFT - 12.0, H - TOP - BOTTOM);
+    let (pw, ph) = (W - LEFT - 24.0, H - TOP - BOTTOM);
     let bw = pw / bins as f64;
     for b in 0..bins {
         let x = LEFT + b as f64 * bw;
@@ -427,7 +437,7 @@ fn success_svg(
         }
     }
     let mut svg = svg_open(&format!("{key}  ~ {distribution}"));
-    let (pw, ph) = (W - LEFT - 12.0, H - TOP - BOTTOM);
+    let (pw, ph) = (W - LEFT - 24.0, H - TOP - BOTTOM);
     let n = groups.len().max(1);
     let bw = pw / n as f64;
     for (i, (label, runs, landed)) in groups.iter().enumerate() {
@@ -499,7 +509,7 @@ fn svg_open(title: &str) -> String {
 
 /// Axes with ticks: x from `x0` to `x1`, y from 0 to `y1`.
 fn axes(svg: &mut String, x0: f64, x1: f64, y1: f64, y_label: &str) {
-    let (pw, ph) = (W - LEFT - 12.0, H - TOP - BOTTOM);
+    let (pw, ph) = (W - LEFT - 24.0, H - TOP - BOTTOM);
     let _ = write!(
         svg,
         "<line x1=\"{LEFT}\" x2=\"{LEFT}\" y1=\"{TOP}\" y2=\"{:.1}\" stroke=\"#444\"/><line x1=\"{LEFT}\" x2=\"{:.1}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#444\"/>",
@@ -517,7 +527,7 @@ fn axes(svg: &mut String, x0: f64, x1: f64, y1: f64, y_label: &str) {
             TOP + ph,
             TOP + ph + 4.0,
             TOP + ph + 16.0,
-            tick(x0 + (x1 - x0) * f)
+            tick(x0 + (x1 - x0) * f, x1 - x0)
         );
         let y = TOP + ph * (1.0 - f);
         let _ = write!(
@@ -526,7 +536,7 @@ fn axes(svg: &mut String, x0: f64, x1: f64, y1: f64, y_label: &str) {
             LEFT - 4.0,
             LEFT - 6.0,
             y + 3.0,
-            tick(y1 * f)
+            tick(y1 * f, y1)
         );
     }
     let _ = write!(
@@ -537,12 +547,13 @@ fn axes(svg: &mut String, x0: f64, x1: f64, y1: f64, y_label: &str) {
     );
 }
 
-fn tick(v: f64) -> String {
-    if v.abs() >= 100.0 || v == v.round() {
-        format!("{v:.0}")
-    } else if v.abs() >= 1.0 {
-        format!("{v:.1}")
+/// A tick label with enough decimals to tell ticks a quarter of `span` apart.
+fn tick(v: f64, span: f64) -> String {
+    let step = (span / 4.0).abs();
+    let digits = if step > 0.0 && step.is_finite() {
+        (-step.log10().floor()).clamp(0.0, 6.0) as usize
     } else {
-        format!("{v:.2}")
-    }
+        0
+    };
+    format!("{v:.digits$}")
 }

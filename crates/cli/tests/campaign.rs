@@ -301,3 +301,47 @@ fn bad_campaigns_and_flags_are_errors_naming_what_is_wrong() {
     assert_eq!(output.status.code(), Some(2));
     assert!(stderr(&output).contains("built-ins: paper-robustness, sea-state-4"));
 }
+
+#[test]
+fn an_interrupted_campaign_keeps_what_it_did_and_resume_finishes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_campaign(dir.path(), &campaign_text(1500, ""));
+    let whole = dir.path().join("whole");
+    let output = run_campaign(&file, &whole, &[]);
+    assert!(output.status.success(), "{}", stderr(&output));
+
+    let cut = dir.path().join("cut");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_deckland"))
+        .args(["campaign", &file, "--out", cut.to_str().unwrap()])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let _ = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "the campaign was not interrupted");
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cut.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["complete"], false);
+    let done = stats["runs"].as_u64().unwrap();
+    assert!(done < 1500, "{done} runs");
+    let csv = std::fs::read_to_string(cut.join("runs.csv")).unwrap();
+    assert!(csv.ends_with('\n'));
+    assert_eq!(csv.lines().count() as u64, done + 1);
+    for entry in std::fs::read_dir(&cut).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".partial-"), "{name} left behind");
+    }
+
+    let output = run_campaign(&file, &cut, &["--resume"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    for name in FILES {
+        assert_eq!(
+            std::fs::read(cut.join(name)).unwrap(),
+            std::fs::read(whole.join(name)).unwrap(),
+            "{name} differs after the interrupted campaign was resumed"
+        );
+    }
+}
