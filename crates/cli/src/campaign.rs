@@ -109,7 +109,7 @@ struct ReplayArgs {
     /// Campaign: a TOML file, or the name of a built-in campaign.
     campaign: String,
 
-    /// The run's index (as in runs.csv).
+    /// The run's index (as in runs.csv; any index, also beyond the file's run count).
     #[arg(long, value_name = "I")]
     run: usize,
 
@@ -624,13 +624,8 @@ fn print_stats(
 
 fn run_replay(args: &ReplayArgs) -> anyhow::Result<bool> {
     let campaign = load_campaign(&args.campaign, None, args.seed)?;
-    if args.run >= campaign.runs {
-        return Err(input_error(anyhow!(
-            "--run {}: the campaign has runs 0 to {}",
-            args.run,
-            campaign.runs - 1
-        )));
-    }
+    // A run's draws depend on the seed and its index only, so any index can be replayed (a
+    // campaign run with --runs beyond the file's count included).
     let draw = campaign.draw(args.run);
     let scenario = campaign.scenario(&draw).map_err(|e| {
         input_error(anyhow!(
