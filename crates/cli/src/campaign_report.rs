@@ -344,11 +344,14 @@ fn histogram_svg(title: &str, values: &[(f64, bool)]) -> String {
             failed[b] += 1;
         }
     }
+    // The count axis to a multiple of four, so its five ticks are whole numbers.
     let peak = (0..bins)
         .map(|b| landed[b] + failed[b])
         .max()
         .unwrap_or(1)
-        .max(1);
+        .max(1)
+        .div_ceil(4)
+        * 4;
     let (pw, ph) = (W - LEFT - 24.0, H - TOP - BOTTOM);
     let bw = pw / bins as f64;
     for b in 0..bins {
