@@ -480,25 +480,37 @@ fn success_svg(
     // The rate axis.
     for k in 0..=4 {
         let f = k as f64 / 4.0;
-        let y = TOP + ph * (1.0 - f);
-        let _ = write!(
-            svg,
-            "<line x1=\"{:.1}\" x2=\"{LEFT}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#444\"/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\" text-anchor=\"end\">{:.0} %</text>",
-            LEFT - 4.0,
-            LEFT - 6.0,
-            y + 3.0,
-            100.0 * f
-        );
+        y_tick(&mut svg, f, &format!("{:.0} %", 100.0 * f));
     }
+    axis_lines(&mut svg);
+    svg.push_str("</svg>");
+    svg
+}
+
+/// A tick and its label on the y axis at `fraction` of its height.
+fn y_tick(svg: &mut String, fraction: f64, label: &str) {
+    let ph = H - TOP - BOTTOM;
+    let y = TOP + ph * (1.0 - fraction);
     let _ = write!(
         svg,
-        "<line x1=\"{LEFT}\" x2=\"{LEFT}\" y1=\"{TOP}\" y2=\"{:.1}\" stroke=\"#444\"/><line x1=\"{LEFT}\" x2=\"{:.1}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#444\"/></svg>",
+        "<line x1=\"{:.1}\" x2=\"{LEFT}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#444\"/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\" text-anchor=\"end\">{label}</text>",
+        LEFT - 4.0,
+        LEFT - 6.0,
+        y + 3.0
+    );
+}
+
+/// The two axis lines of the plot area.
+fn axis_lines(svg: &mut String) {
+    let (pw, ph) = (W - LEFT - 24.0, H - TOP - BOTTOM);
+    let _ = write!(
+        svg,
+        "<line x1=\"{LEFT}\" x2=\"{LEFT}\" y1=\"{TOP}\" y2=\"{:.1}\" stroke=\"#444\"/><line x1=\"{LEFT}\" x2=\"{:.1}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#444\"/>",
         TOP + ph,
         LEFT + pw,
         TOP + ph,
         TOP + ph
     );
-    svg
 }
 
 fn svg_open(title: &str) -> String {
@@ -513,14 +525,7 @@ fn svg_open(title: &str) -> String {
 /// Axes with ticks: x from `x0` to `x1`, y from 0 to `y1`.
 fn axes(svg: &mut String, x0: f64, x1: f64, y1: f64, y_label: &str) {
     let (pw, ph) = (W - LEFT - 24.0, H - TOP - BOTTOM);
-    let _ = write!(
-        svg,
-        "<line x1=\"{LEFT}\" x2=\"{LEFT}\" y1=\"{TOP}\" y2=\"{:.1}\" stroke=\"#444\"/><line x1=\"{LEFT}\" x2=\"{:.1}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#444\"/>",
-        TOP + ph,
-        LEFT + pw,
-        TOP + ph,
-        TOP + ph
-    );
+    axis_lines(svg);
     for k in 0..=4 {
         let f = k as f64 / 4.0;
         let x = LEFT + pw * f;
@@ -532,15 +537,7 @@ fn axes(svg: &mut String, x0: f64, x1: f64, y1: f64, y_label: &str) {
             TOP + ph + 16.0,
             tick(x0 + (x1 - x0) * f, x1 - x0)
         );
-        let y = TOP + ph * (1.0 - f);
-        let _ = write!(
-            svg,
-            "<line x1=\"{:.1}\" x2=\"{LEFT}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#444\"/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\" text-anchor=\"end\">{}</text>",
-            LEFT - 4.0,
-            LEFT - 6.0,
-            y + 3.0,
-            tick(y1 * f, y1)
-        );
+        y_tick(svg, f, &tick(y1 * f, y1));
     }
     let _ = write!(
         svg,

@@ -187,7 +187,41 @@ struct ContactGeometry {
     slip_velocity_in_world_mps: Vector3<f64>,
 }
 
-/// Whether the point touches, computed exactly as [`point_contact`] does (so the skipped
+/// Where a contact point is: in the world, the deck's reference point now, and the point in
+/// deck axes (z its depth below the deck plane).
+struct PointPlace {
+    point: Vector3<f64>,
+    deck_point: Vector3<f64>,
+    in_deck: Vector3<f64>,
+}
+
+fn place_of(
+    state: &RigidBodyState,
+    surface: &ContactSurface,
+    elapsed_s: f64,
+    point_in_body_m: &Vector3<f64>,
+) -> PointPlace {
+    let lever_in_world = state.world_from_body.transform_vector(point_in_body_m);
+    let point = state.position_in_world_m + lever_in_world;
+    let deck_point = surface.position_in_world_m + surface.velocity_in_world_mps * elapsed_s;
+    let in_deck = surface
+        .world_from_surface
+        .inverse_transform_vector(&(point - deck_point));
+    PointPlace {
+        point,
+        deck_point,
+        in_deck,
+    }
+}
+
+impl PointPlace {
+    fn over_deck(&self, surface: &ContactSurface) -> bool {
+        self.in_deck.x.abs() <= surface.half_size_m.x
+            && self.in_deck.y.abs() <= surface.half_size_m.y
+    }
+}
+
+/// Whether the point touches, from the same place [`point_contact`] computes (so the skipped
 /// points are exactly the ones it would report not touching).
 fn touching_at(
     state: &RigidBodyState,
@@ -195,15 +229,8 @@ fn touching_at(
     elapsed_s: f64,
     point_in_body_m: &Vector3<f64>,
 ) -> bool {
-    let lever_in_world = state.world_from_body.transform_vector(point_in_body_m);
-    let point = state.position_in_world_m + lever_in_world;
-    let deck_point = surface.position_in_world_m + surface.velocity_in_world_mps * elapsed_s;
-    let in_deck = surface
-        .world_from_surface
-        .inverse_transform_vector(&(point - deck_point));
-    in_deck.z > 0.0
-        && in_deck.x.abs() <= surface.half_size_m.x
-        && in_deck.y.abs() <= surface.half_size_m.y
+    let place = place_of(state, surface, elapsed_s, point_in_body_m);
+    place.in_deck.z > 0.0 && place.over_deck(surface)
 }
 
 fn point_contact(
@@ -212,12 +239,12 @@ fn point_contact(
     elapsed_s: f64,
     point_in_body_m: &Vector3<f64>,
 ) -> (PointContact, ContactGeometry) {
-    let lever_in_world = state.world_from_body.transform_vector(point_in_body_m);
-    let point = state.position_in_world_m + lever_in_world;
-    let deck_point = surface.position_in_world_m + surface.velocity_in_world_mps * elapsed_s;
-    let in_deck = surface
-        .world_from_surface
-        .inverse_transform_vector(&(point - deck_point));
+    let place = place_of(state, surface, elapsed_s, point_in_body_m);
+    let PointPlace {
+        point,
+        deck_point,
+        in_deck,
+    } = place;
     let normal = surface.world_from_surface.transform_vector(&Vector3::z());
     let point_velocity = state.velocity_in_world_mps
         + state
@@ -235,8 +262,7 @@ fn point_contact(
             depth_m: in_deck.z,
             normal_speed_mps: normal_speed,
             slip_speed_mps: slip.norm(),
-            over_deck: in_deck.x.abs() <= surface.half_size_m.x
-                && in_deck.y.abs() <= surface.half_size_m.y,
+            over_deck: place.over_deck(surface),
         },
         ContactGeometry {
             normal_in_world: normal,

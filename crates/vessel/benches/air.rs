@@ -15,12 +15,10 @@ fn main() {
 
 const STEPS: usize = 1000;
 
-/// 1000 physics steps of gusts with xoshiro256++ (the simulator's generator).
-#[divan::bench]
-fn gusts_1000_steps_xoshiro(bencher: divan::Bencher) {
+/// 1000 physics steps of gusts drawn from `rng`.
+fn gusts_1000_steps(bencher: divan::Bencher, mut rng: impl rand::Rng) {
     let i = dryden_intensities(8.0, 8.0);
     let step = DrydenStep::new(1e-3, 12.0, &i.scale_m);
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
     let mut t = DrydenTurbulence::new(&mut rng);
     bencher.bench_local(|| {
         for _ in 0..STEPS {
@@ -30,19 +28,16 @@ fn gusts_1000_steps_xoshiro(bencher: divan::Bencher) {
     });
 }
 
+/// 1000 physics steps of gusts with xoshiro256++ (the simulator's generator).
+#[divan::bench]
+fn gusts_1000_steps_xoshiro(bencher: divan::Bencher) {
+    gusts_1000_steps(bencher, Xoshiro256PlusPlus::seed_from_u64(1));
+}
+
 /// The same with ChaCha8.
 #[divan::bench]
 fn gusts_1000_steps_chacha8(bencher: divan::Bencher) {
-    let i = dryden_intensities(8.0, 8.0);
-    let step = DrydenStep::new(1e-3, 12.0, &i.scale_m);
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut t = DrydenTurbulence::new(&mut rng);
-    bencher.bench_local(|| {
-        for _ in 0..STEPS {
-            t.step_with(divan::black_box(&step), &mut rng);
-        }
-        divan::black_box(t.gusts_mps(&i.sigma_mps))
-    });
+    gusts_1000_steps(bencher, ChaCha8Rng::seed_from_u64(1));
 }
 
 /// The coefficients and intensities of one slow update.

@@ -185,19 +185,40 @@ mod tests {
     use crate::camera::{BrownConrady, PinholeIntrinsics};
     use nalgebra::UnitQuaternion;
 
-    #[test]
-    fn q_is_the_relative_centroid_over_height_with_four_or_three_corners() {
+    /// A camera with a little barrel distortion on a body 3 m above the deck, tilted; the
+    /// square's centre 0.4 m ahead of it and 0.2 m to its right.
+    struct View {
+        camera: CameraModel,
+        mount: CameraMount,
+        world_from_body: UnitQuaternion<f64>,
+        body: Vector3<f64>,
+        centre: Vector3<f64>,
+    }
+
+    fn view() -> View {
         let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
         let lens = BrownConrady {
             k1: -0.05,
             ..BrownConrady::none()
         };
-        let camera = CameraModel::new(k, lens).unwrap();
-        let mount = CameraMount::default();
-        // Body 3 m above the deck, tilted; the square (0.8 m) centred 0.4 m ahead, 0.2 m right.
-        let world_from_body = UnitQuaternion::from_euler_angles(0.1, -0.15, 0.6);
-        let body = Vector3::new(-0.4, 0.1, -3.0);
-        let centre = Vector3::new(0.0, 0.3, 0.0);
+        View {
+            camera: CameraModel::new(k, lens).unwrap(),
+            mount: CameraMount::default(),
+            world_from_body: UnitQuaternion::from_euler_angles(0.1, -0.15, 0.6),
+            body: Vector3::new(-0.4, 0.1, -3.0),
+            centre: Vector3::new(0.0, 0.3, 0.0),
+        }
+    }
+
+    #[test]
+    fn q_is_the_relative_centroid_over_height_with_four_or_three_corners() {
+        let View {
+            camera,
+            mount,
+            world_from_body,
+            body,
+            centre,
+        } = view();
         let corners_world = [(-0.4, -0.4), (0.4, -0.4), (0.4, 0.4), (-0.4, 0.4)]
             .map(|(x, y)| centre + Vector3::new(x, y, 0.0));
         let eta = world_from_body.inverse_transform_vector(&Vector3::z());
@@ -242,16 +263,13 @@ mod tests {
 
     #[test]
     fn the_square_gives_the_tilted_decks_normal_and_its_uncertainty() {
-        let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
-        let lens = BrownConrady {
-            k1: -0.05,
-            ..BrownConrady::none()
-        };
-        let camera = CameraModel::new(k, lens).unwrap();
-        let mount = CameraMount::default();
-        let world_from_body = UnitQuaternion::from_euler_angles(0.1, -0.15, 0.6);
-        let body = Vector3::new(-0.4, 0.1, -3.0);
-        let centre = Vector3::new(0.0, 0.3, 0.0);
+        let View {
+            camera,
+            mount,
+            world_from_body,
+            body,
+            centre,
+        } = view();
         let pixels_of = |world_from_deck: UnitQuaternion<f64>, side_m: f64| {
             let h = 0.5 * side_m;
             [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| {
