@@ -2,8 +2,8 @@
 //! parallel into `runs.csv`, `stats.json` and `report.html`; `campaign replay` writes one run's
 //! full outputs; `campaign merge` joins shards.
 //!
-//! The files are written through a temporary and a rename, after every run and at least every
-//! 30 s while the campaign runs, so an interrupted (or killed) campaign leaves complete files
+//! The files are written through a temporary and a rename when the campaign starts, every 30 s
+//! while it runs and at its end, so an interrupted (or killed) campaign leaves complete files
 //! of what was done, marked incomplete in `stats.json`; `--resume` runs what is missing.
 
 use std::num::NonZeroUsize;
@@ -203,12 +203,21 @@ fn resolve_shard(args: &RunArgs) -> anyhow::Result<Option<(Shard, &'static str)>
                 "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not"
             ))),
         };
-        let index = id.checked_sub(min).filter(|i| *i < count).ok_or_else(|| {
-            input_error(anyhow!(
-                "SLURM_ARRAY_TASK_ID {id} is outside the array (min {min}, count {count}): \
-                 submit a contiguous array such as --array=1-{count}"
-            ))
-        })?;
+        let step = match var("SLURM_ARRAY_TASK_STEP") {
+            Some(v) => number("SLURM_ARRAY_TASK_STEP", v)?.max(1),
+            None => 1,
+        };
+        let index = id
+            .checked_sub(min)
+            .filter(|offset| offset % step == 0)
+            .map(|offset| offset / step)
+            .filter(|i| *i < count)
+            .ok_or_else(|| {
+                input_error(anyhow!(
+                    "SLURM_ARRAY_TASK_ID {id} is not in the array (min {min}, step {step}, count \
+                     {count}): submit an evenly spaced array such as --array=1-{count}"
+                ))
+            })?;
         return Ok(Some((Shard { index, count }, "SLURM_ARRAY_TASK_ID")));
     }
     if let Some(index) = var("JOB_COMPLETION_INDEX") {
@@ -277,11 +286,7 @@ impl CampaignMeta {
     }
 
     fn leading_columns(&self) -> Vec<String> {
-        let mut columns = vec!["run".to_string()];
-        columns.extend(self.inputs.iter().map(|i| i.key.clone()));
-        columns.push("seed".to_string());
-        columns.push("error".to_string());
-        columns
+        deckland_sim::campaign::leading_columns(self.inputs.iter().map(|i| i.key.as_str()))
     }
 
     fn choice_keys(&self) -> Vec<&str> {
@@ -473,6 +478,9 @@ fn run_runs(args: &RunArgs) -> anyhow::Result<bool> {
         meta.complete = complete;
         write_campaign_files(&out_dir, &meta, runs).map(|_| ())
     };
+    // The directory holds this campaign from the start (what --resume brought, or nothing),
+    // never an earlier campaign's files.
+    checkpoint(false)?;
     let outcome: anyhow::Result<()> = pool.install(|| {
         todo.par_iter().try_for_each(|&run| {
             crate::interrupt::check()?;
@@ -507,8 +515,11 @@ fn run_runs(args: &RunArgs) -> anyhow::Result<bool> {
     match outcome {
         Ok(()) => {}
         Err(error) => {
-            // Whatever stopped the campaign, what was done is kept, marked incomplete.
-            checkpoint(false)?;
+            // Whatever stopped the campaign, what was done is kept, marked incomplete (and the
+            // error that stopped it is the one reported).
+            if let Err(write_error) = checkpoint(false) {
+                errln!("error: {write_error:#}");
+            }
             errln!(
                 "deckland campaign: stopped after {} of {total} runs; the files in {} hold them \
                  (complete: false); `--resume` runs the rest",

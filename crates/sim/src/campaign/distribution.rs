@@ -61,6 +61,11 @@ impl Distribution {
                 if low >= high {
                     return Err(format!("uniform({low}, {high}): a must be less than b"));
                 }
+                if Uniform::new(low, high).is_err() {
+                    return Err(format!(
+                        "uniform({low}, {high}): the range is too wide to draw from"
+                    ));
+                }
                 Ok(Self::Uniform { low, high })
             }
             "normal" => {
@@ -82,12 +87,13 @@ impl Distribution {
                     if min >= max {
                         return Err(format!("normal: min {min} must be less than max {max}"));
                     }
-                    // At least 0.1 % of the mass inside: more than three standard deviations
-                    // past the mean on the far side is refused.
-                    if min > mean + 3.0 * std || max < mean - 3.0 * std {
+                    // At least 0.1 % of the mass inside, so rejection sampling stays quick.
+                    let mass = normal_cdf((max - mean) / std) - normal_cdf((min - mean) / std);
+                    if mass < 1e-3 {
                         return Err(format!(
-                            "normal({mean}, {std}, {min}, {max}): the bounds hold almost none of the \
-                             distribution (keep them within three standard deviations of the mean)"
+                            "normal({mean}, {std}, {min}, {max}): the bounds hold {:.2e} of the \
+                             distribution; at least 0.001 is needed",
+                            mass.max(0.0)
                         ));
                     }
                 }
@@ -175,6 +181,27 @@ impl Distribution {
     }
 }
 
+/// Φ(x), the standard normal distribution function, from the complementary error function
+/// (Numerical Recipes' Chebyshev fit `erfcc`, fractional error below 1.2·10⁻⁷).
+fn normal_cdf(x: f64) -> f64 {
+    let z = (x / std::f64::consts::SQRT_2).abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = -z * z - 1.265_512_23
+        + t * (1.000_023_68
+            + t * (0.374_091_96
+                + t * (0.096_784_18
+                    + t * (-0.186_288_06
+                        + t * (0.278_868_07
+                            + t * (-1.135_203_98
+                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+    let erfc = t * poly.exp();
+    if x >= 0.0 {
+        1.0 - 0.5 * erfc
+    } else {
+        0.5 * erfc
+    }
+}
+
 /// A float as TOML text that reads back to the same value (`{:?}` keeps a `.0` on whole
 /// numbers, so a float key never receives an integer).
 fn float_text(v: f64) -> String {
@@ -240,6 +267,19 @@ mod tests {
         // The mean of 2000 uniform draws on [0, 360) is 180 ± 2.3 (1σ).
         assert!((sum / 2000.0 - 180.0).abs() < 10.0);
         assert!(choice.is_choice() && !uniform.is_choice());
+        // Φ against known values (to the fit's accuracy).
+        for (x, phi) in [
+            (0.0, 0.5),
+            (1.0, 0.841_344_746),
+            (-1.96, 0.024_997_895),
+            (3.0, 0.998_650_102),
+        ] {
+            assert!(
+                (normal_cdf(x) - phi).abs() < 1e-7,
+                "Φ({x}) = {}",
+                normal_cdf(x)
+            );
+        }
         // Whole floats stay floats in TOML.
         assert_eq!(float_text(2.0), "2.0");
     }
@@ -252,7 +292,9 @@ mod tests {
             ("uniform(1)", "uniform takes 2 values, not 1"),
             ("uniform(a, 1)", "\"a\" is not a finite number"),
             ("normal(0, -1)", "std must be positive"),
-            ("normal(0, 1, 10, 20)", "hold almost none"),
+            ("normal(0, 1, 10, 20)", "at least 0.001"),
+            ("normal(0, 1, 2.999, 3.0)", "at least 0.001"),
+            ("uniform(-1e308, 1e308)", "too wide"),
             ("normal(0, 1, 2)", "(mean, std) or (mean, std, min, max)"),
             ("integer(1.5, 3)", "must be whole numbers"),
             ("choice([])", "at least one value"),

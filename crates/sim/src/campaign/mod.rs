@@ -156,6 +156,10 @@ pub struct Campaign {
     pub fixed: Vec<String>,
     /// The randomised inputs, in key order.
     pub inputs: Vec<CampaignInput>,
+    /// The keys of `fixed`.
+    fixed_keys: Vec<String>,
+    /// The seed of every run when `[set]` fixes it.
+    fixed_seed: Option<String>,
     /// Whether each run gets its own scenario seed (`seed` is neither an input nor fixed).
     seeds_per_run: bool,
 }
@@ -176,7 +180,7 @@ impl Campaign {
     /// A campaign file, or a built-in campaign by name (a path that exists is a file).
     pub fn resolve(argument: &str) -> Result<Self, CampaignError> {
         let path = Path::new(argument);
-        if path.exists() {
+        if path.is_file() {
             let text = deckland_recording::read_text_file(path, 256 * 1024).map_err(|e| {
                 CampaignError::File {
                     origin: path.display().to_string(),
@@ -209,12 +213,26 @@ impl Campaign {
             let at = e
                 .span()
                 .map(|span| {
-                    let line = text[..span.start.min(text.len())].lines().count().max(1);
+                    let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
                     format!(" at line {line}")
                 })
                 .unwrap_or_default();
             file_error(format!("{}{at}", e.message().trim()))
         })?;
+        let name_ok = !raw.name.is_empty()
+            && raw.name.len() <= 100
+            && !raw.name.starts_with('.')
+            && raw
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+        if !name_ok {
+            return Err(file_error(format!(
+                "`name` = {:?} is invalid: it names the output directory, so 1 to 100 letters, \
+                 digits, '-', '_' or '.', not starting with '.'",
+                raw.name
+            )));
+        }
         if raw.runs < 1 || raw.runs as u64 > MAX_CAMPAIGN_RUNS as u64 {
             return Err(file_error(format!(
                 "`runs` = {} is invalid: 1 to {MAX_CAMPAIGN_RUNS}",
@@ -235,7 +253,9 @@ impl Campaign {
             let text = deckland_recording::read_text_file(&path, 1024 * 1024)
                 .map_err(|e| file_error(format!("`scenario` = {:?}: {e}", raw.scenario)))?;
             let scenario_dir = path.parent().map(Path::to_path_buf);
-            (text, path.display().to_string(), scenario_dir)
+            // Named as in the campaign file, whatever the working directory: a run's error
+            // message is part of the table, which must not depend on where it ran.
+            (text, raw.scenario.clone(), scenario_dir)
         } else {
             let text = built_in_scenario(&raw.scenario).ok_or_else(|| {
                 file_error(format!(
@@ -251,9 +271,16 @@ impl Campaign {
                 None,
             )
         };
+        // `a.b = 1` without quotes is a nested table in TOML: each leaf is one dotted key.
+        let set = flatten_table(&raw.set);
+        let inputs_table = flatten_table(&raw.inputs);
         let mut fixed = Vec::new();
-        for (key, value) in &raw.set {
-            if raw.inputs.contains_key(key) {
+        let mut fixed_seed = None;
+        for (key, value) in &set {
+            if key == "seed" {
+                fixed_seed = Some(inline_value(value));
+            }
+            if inputs_table.iter().any(|(k, _)| k == key) {
                 return Err(file_error(format!(
                     "`{key}` is both in [set] and in [inputs]"
                 )));
@@ -261,7 +288,7 @@ impl Campaign {
             fixed.push(format!("{key}={}", inline_value(value)));
         }
         let mut inputs = Vec::new();
-        for (key, value) in &raw.inputs {
+        for (key, value) in &inputs_table {
             let input_error = |message: String| CampaignError::Input {
                 origin: origin.to_string(),
                 key: key.clone(),
@@ -279,7 +306,7 @@ impl Campaign {
                 distribution,
             });
         }
-        let seeds_per_run = !raw.set.contains_key("seed") && !raw.inputs.contains_key("seed");
+        let seeds_per_run = fixed_seed.is_none() && !inputs_table.iter().any(|(k, _)| k == "seed");
         let campaign = Self {
             name: raw.name,
             description: raw.description,
@@ -291,6 +318,8 @@ impl Campaign {
             runs: raw.runs as usize,
             seed: raw.seed as u64,
             fixed,
+            fixed_keys: set.iter().map(|(k, _)| k.clone()).collect(),
+            fixed_seed,
             inputs,
             seeds_per_run,
         };
@@ -329,18 +358,41 @@ impl Campaign {
                     }
                     _ => None,
                 };
+                let key = key.or_else(|| match &source {
+                    // An override's own error: `key=value` as we built it.
+                    ScenarioError::Override { assignment, .. } => {
+                        assignment.split_once('=').map(|(k, _)| k.to_string())
+                    }
+                    _ => None,
+                });
+                if let Some(k) = &key
+                    && self.fixed_keys.iter().any(|f| f == k)
+                {
+                    let message = match &source {
+                        ScenarioError::Override { message, .. } => message.clone(),
+                        other => other.to_string(),
+                    };
+                    return CampaignError::File {
+                        origin: self.origin.clone(),
+                        message: format!("[set] `{k}`: {message}"),
+                    };
+                }
                 match key.and_then(|k| self.inputs.iter().find(|i| i.key == k)) {
                     Some(input) => CampaignError::Input {
                         origin: self.origin.clone(),
                         key: input.key.clone(),
                         message: format!(
-                            "{} (drawn {} in run {run}): {source}",
+                            "{} (drawn {} in run {run}): {}",
                             input.text,
                             draw.values[self
                                 .inputs
                                 .iter()
                                 .position(|i| i.key == input.key)
-                                .unwrap_or(0)]
+                                .unwrap_or(0)],
+                            match &source {
+                                ScenarioError::Override { message, .. } => message.clone(),
+                                other => other.to_string(),
+                            }
                         ),
                     },
                     None => CampaignError::Draw {
@@ -411,13 +463,10 @@ impl Campaign {
         parts.join(", ")
     }
 
-    /// The table's leading columns: `run`, each input's key, `seed`, `error`.
+    /// The table's leading columns: `run`, each input's key, `seed` (unless it is an input),
+    /// `error`.
     pub fn leading_columns(&self) -> Vec<String> {
-        let mut columns = vec!["run".to_string()];
-        columns.extend(self.inputs.iter().map(|i| i.key.clone()));
-        columns.push("seed".to_string());
-        columns.push("error".to_string());
-        columns
+        leading_columns(self.inputs.iter().map(|i| i.key.as_str()))
     }
 
     /// The keys of the `choice` inputs (the statistics are split by their values).
@@ -458,11 +507,17 @@ impl Campaign {
         for (input, value) in self.inputs.iter().zip(&draw.values) {
             cells.push((input.key.clone(), value.clone()));
         }
-        let seed = match &result {
-            Ok(summary) => summary.seed.to_string(),
-            Err(_) => draw.seed.map(|s| s.to_string()).unwrap_or_default(),
-        };
-        cells.push(("seed".to_string(), seed));
+        if !self.inputs.iter().any(|i| i.key == "seed") {
+            let seed = match &result {
+                Ok(summary) => summary.seed.to_string(),
+                Err(_) => draw
+                    .seed
+                    .map(|s| s.to_string())
+                    .or_else(|| self.fixed_seed.clone())
+                    .unwrap_or_default(),
+            };
+            cells.push(("seed".to_string(), seed));
+        }
         match result {
             Ok(summary) => {
                 cells.push(("error".to_string(), String::new()));
@@ -491,6 +546,40 @@ impl Campaign {
         }
         Ok(cells)
     }
+}
+
+/// The leading columns of a campaign with inputs `keys`: `run`, the keys, `seed` (unless it is
+/// one of them), `error`.
+pub fn leading_columns<'a>(keys: impl Iterator<Item = &'a str>) -> Vec<String> {
+    let mut columns = vec!["run".to_string()];
+    columns.extend(keys.map(str::to_string));
+    if !columns.iter().any(|c| c == "seed") {
+        columns.push("seed".to_string());
+    }
+    columns.push("error".to_string());
+    columns
+}
+
+/// Every leaf of `table` as `(dotted key, value)`: a quoted `"a.b" = 1` and a bare `a.b = 1`
+/// (a nested table) alike.
+fn flatten_table(table: &toml::Table) -> Vec<(String, toml::Value)> {
+    fn walk(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+        for (key, value) in table {
+            let dotted = if prefix.is_empty() {
+                key.clone()
+            } else {
+                format!("{prefix}.{key}")
+            };
+            match value {
+                toml::Value::Table(inner) => walk(&dotted, inner, out),
+                other => out.push((dotted, other.clone())),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", table, &mut out);
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
 }
 
 /// The built-in campaigns' names, comma-separated.
@@ -554,5 +643,99 @@ impl Fnv {
     }
     fn finish(&self) -> u64 {
         self.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests fail loudly on purpose")]
+
+    use super::*;
+
+    fn campaign(body: &str) -> Result<Campaign, CampaignError> {
+        let text =
+            format!("name = \"t\"\nscenario = \"paper-oscillating\"\nruns = 20\nseed = 4\n{body}");
+        let c = Campaign::from_toml(&text, "t.toml", None)?;
+        c.check()?;
+        Ok(c)
+    }
+
+    #[test]
+    fn bare_and_quoted_dotted_keys_are_the_same_key() {
+        let quoted = campaign(
+            "[set]\n\"measurement.latency_ms\" = 40.0\n[inputs]\n\"initial.north_m\" = \"uniform(0, 1)\"",
+        )
+        .unwrap();
+        let bare = campaign(
+            "[set]\nmeasurement.latency_ms = 40.0\n[inputs]\ninitial.north_m = \"uniform(0, 1)\"",
+        )
+        .unwrap();
+        assert_eq!(quoted.fixed, ["measurement.latency_ms=40.0"]);
+        assert_eq!(bare.fixed, quoted.fixed);
+        assert_eq!(bare.inputs, quoted.inputs);
+        assert_eq!(bare.fingerprint(), quoted.fingerprint());
+        // The override sets the one key; the rest of [measurement] stays.
+        let s = bare.scenario(&bare.draw(0)).unwrap();
+        assert_eq!(s.name, "paper-oscillating");
+    }
+
+    #[test]
+    fn draws_depend_on_the_seed_the_run_and_the_key_only() {
+        let one = campaign("[inputs]\n\"initial.north_m\" = \"uniform(0, 1)\"").unwrap();
+        let two = campaign(
+            "[inputs]\n\"initial.north_m\" = \"uniform(0, 1)\"\n\"initial.east_m\" = \"uniform(0, 1)\"",
+        )
+        .unwrap();
+        for run in [0, 7, 19] {
+            let (a, b) = (one.draw(run), two.draw(run));
+            assert_eq!(a.values[0], b.values[1], "another input changed the draw");
+            assert_eq!(a.seed, b.seed);
+        }
+        assert_ne!(one.draw(0).values, one.draw(1).values);
+        assert_ne!(one.draw(0).seed, one.draw(1).seed);
+        let reseeded = one.clone().with_seed(5).unwrap();
+        assert_ne!(reseeded.draw(0).values, one.draw(0).values);
+    }
+
+    #[test]
+    fn a_seed_input_is_the_seed_column() {
+        let c = campaign("[inputs]\nseed = \"integer(1, 1000)\"").unwrap();
+        assert_eq!(c.leading_columns(), ["run", "seed", "error"]);
+        let draw = c.draw(3);
+        assert_eq!(draw.seed, None);
+        let cells = c.run_cells(&draw, &Err("broken".to_string())).unwrap();
+        let seeds: Vec<&str> = cells
+            .iter()
+            .filter(|(k, _)| k == "seed")
+            .map(|(_, v)| v.as_str())
+            .collect();
+        assert_eq!(seeds, [draw.values[0].as_str()]);
+        let fixed = campaign("[set]\nseed = 9").unwrap();
+        let cells = fixed
+            .run_cells(&fixed.draw(0), &Err("broken".to_string()))
+            .unwrap();
+        assert!(cells.contains(&("seed".to_string(), "9".to_string())));
+    }
+
+    #[test]
+    fn a_bad_fixed_override_or_name_is_an_error_naming_it() {
+        let error = campaign("[set]\n\"controller.k9\" = 1.0")
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("[set] `controller.k9`"), "{error}");
+        let error = campaign("[set]\n\"controller.k3_mps\" = -1.0")
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("[set] `controller.k3_mps`"), "{error}");
+        let text = "name = \"../up\"\nscenario = \"paper-oscillating\"\nruns = 2\n";
+        let error = Campaign::from_toml(text, "t.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("`name`"), "{error}");
+        let text = "name = \"t\"\nscenario = \"paper-oscillating\"\nruns = 2\nrunz = 3\n";
+        let error = Campaign::from_toml(text, "t.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("line 4"), "{error}");
     }
 }
