@@ -77,6 +77,21 @@ fn three_shards_merge_into_the_unsharded_campaigns_exact_files() {
         std::fs::read(from_slurm.join("runs.csv")).unwrap(),
         std::fs::read(shard_dirs[1].join("runs.csv")).unwrap()
     );
+    // An array with a step (`--array=1-5:2`): task 3 is the second shard.
+    let stepped = dir.path().join("slurm-step");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_deckland"))
+        .args(["campaign", &file, "--out", stepped.to_str().unwrap()])
+        .env("SLURM_ARRAY_TASK_ID", "3")
+        .env("SLURM_ARRAY_TASK_MIN", "1")
+        .env("SLURM_ARRAY_TASK_STEP", "2")
+        .env("SLURM_ARRAY_TASK_COUNT", "3")
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert_eq!(
+        std::fs::read(stepped.join("runs.csv")).unwrap(),
+        std::fs::read(shard_dirs[1].join("runs.csv")).unwrap()
+    );
     let merged = dir.path().join("merged");
     let mut args = vec!["campaign", "merge"];
     for d in &shard_dirs {
