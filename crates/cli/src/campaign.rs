@@ -592,7 +592,7 @@ fn print_stats(
         stats["success_interval_95"].as_array(),
     ) {
         errln!(
-            "  landed            {} of {runs}: {:.1} % (95 % interval {:.1}–{:.1} %)",
+            "  landed            {} of {runs}: {:.2} % (95 % interval {:.2}–{:.2} %)",
             stats["landed"],
             100.0 * rate,
             100.0

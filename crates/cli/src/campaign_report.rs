@@ -83,7 +83,7 @@ fn fmt(v: &Value, digits: usize) -> String {
 
 fn percent(v: &Value) -> String {
     v.as_f64()
-        .map_or_else(|| "–".to_string(), |v| format!("{:.1} %", 100.0 * v))
+        .map_or_else(|| "–".to_string(), |v| format!("{:.2} %", 100.0 * v))
 }
 
 fn interval(v: &Value) -> String {
