@@ -164,14 +164,24 @@ impl Quadrotor {
     /// Advances one step with the rotors off (cut): no thrust, no torque, the rotors stopped.
     pub fn step_unpowered(&mut self) {
         self.set_rotor_speeds([0.0; 4]);
+        self.integrate(&[BodyWrench::default(); 3], &Vector3::zeros());
+    }
+
+    /// One RK4 step of the body under `wrenches` (start, middle, end of the step), the
+    /// disturbance and the surroundings' loads.
+    fn integrate(
+        &mut self,
+        wrenches: &[BodyWrench; 3],
+        disturbance_force_in_world_n: &Vector3<f64>,
+    ) {
         let surroundings = self.surroundings();
         self.body = rk4_step_with_loads(
             &self.body,
             self.params.mass_kg,
             &self.params.inertia_diag_kgm2,
             self.step_s,
-            &[BodyWrench::default(); 3],
-            &Vector3::zeros(),
+            wrenches,
+            disturbance_force_in_world_n,
             surroundings.as_ref().map(|s| s as &dyn StateLoads),
         );
     }
@@ -230,16 +240,7 @@ impl Quadrotor {
             self.mixer.wrench_from_rotor_thrusts(&thrusts(&half)),
             end_wrench,
         ];
-        let surroundings = self.surroundings();
-        self.body = rk4_step_with_loads(
-            &self.body,
-            self.params.mass_kg,
-            &self.params.inertia_diag_kgm2,
-            self.step_s,
-            &wrenches,
-            disturbance_force_in_world_n,
-            surroundings.as_ref().map(|s| s as &dyn StateLoads),
-        );
+        self.integrate(&wrenches, disturbance_force_in_world_n);
         self.rotor_speeds_radps = full;
         self.wrench = end_wrench;
     }
@@ -258,16 +259,7 @@ impl Quadrotor {
             thrust_n,
             torque_in_body_nm: Vector3::zeros(),
         };
-        let surroundings = self.surroundings();
-        self.body = rk4_step_with_loads(
-            &self.body,
-            self.params.mass_kg,
-            &self.params.inertia_diag_kgm2,
-            self.step_s,
-            &[wrench; 3],
-            disturbance_force_in_world_n,
-            surroundings.as_ref().map(|s| s as &dyn StateLoads),
-        );
+        self.integrate(&[wrench; 3], disturbance_force_in_world_n);
         // Keep the rotor state consistent for telemetry: the thrust shared evenly.
         self.set_rotor_speeds([self.speed_for_thrust(thrust_n / 4.0); 4]);
     }

@@ -56,20 +56,7 @@ impl Default for JonswapSpectrum {
 impl JonswapSpectrum {
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), VesselError> {
-        check_range(
-            "deck.significant_wave_height_m",
-            self.significant_wave_height_m,
-            0.0,
-            20.0,
-            "[0, 20] m",
-        )?;
-        check_range(
-            "deck.peak_period_s",
-            self.peak_period_s,
-            1.0,
-            30.0,
-            "[1, 30] s",
-        )?;
+        crate::waves::check_height_and_period(self.significant_wave_height_m, self.peak_period_s)?;
         check_range(
             "deck.peak_enhancement",
             self.peak_enhancement,

@@ -70,23 +70,27 @@ pub fn sea_state(code: u8) -> Option<(f64, f64)> {
     SEA_STATES.get(usize::from(code)).copied()
 }
 
+/// The ranges of a sea's significant height and peak period (keys as in scenario files), the
+/// same for every spectrum.
+pub(crate) fn check_height_and_period(
+    significant_wave_height_m: f64,
+    peak_period_s: f64,
+) -> Result<(), VesselError> {
+    check_range(
+        "deck.significant_wave_height_m",
+        significant_wave_height_m,
+        0.0,
+        20.0,
+        "[0, 20] m",
+    )?;
+    check_range("deck.peak_period_s", peak_period_s, 1.0, 30.0, "[1, 30] s")?;
+    Ok(())
+}
+
 impl WaveSpectrum {
     /// Checks ranges (keys as in scenario files).
     pub fn validate(&self) -> Result<(), VesselError> {
-        check_range(
-            "deck.significant_wave_height_m",
-            self.significant_wave_height_m,
-            0.0,
-            20.0,
-            "[0, 20] m",
-        )?;
-        check_range(
-            "deck.peak_period_s",
-            self.peak_period_s,
-            1.0,
-            30.0,
-            "[1, 30] s",
-        )?;
+        check_height_and_period(self.significant_wave_height_m, self.peak_period_s)?;
         if let SpectrumShape::Jonswap { peak_enhancement } = self.shape {
             check_range(
                 "deck.peak_enhancement",
