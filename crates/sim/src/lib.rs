@@ -12,6 +12,9 @@
 //! Frames: world NED, body FRD, as in the algorithm crates. Time is an integer count of
 //! nanoseconds since the start of the run, so schedules at different rates never drift.
 //!
+//! Around single runs: [`SweepGrid`] (grids of `--set` values) and [`campaign`] (Monte-Carlo
+//! campaigns: randomised inputs, the runs table and its statistics).
+//!
 //! This crate is an adapter: it may read scenario text and write CSV, but the algorithms it
 //! wires together (vehicle, vessel, vision, ibvs, flight) stay pure.
 
