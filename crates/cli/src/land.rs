@@ -59,6 +59,7 @@ pub fn load_scenario(scenario: Option<&str>, overrides: &[String]) -> anyhow::Re
 /// a recording without `--frames`) is removed, so the directory never mixes two runs.
 const LAND_OUTPUTS: &[&str] = &[
     "trajectory.csv",
+    "estimates.csv",
     "vision.csv",
     "plots",
     deckland_recording::META_FILE,
@@ -148,6 +149,14 @@ fn write_outputs(
     write_trajectory_csv(&result.records, &mut file)
         .with_context(|| format!("cannot write {}", csv_path.display()))?;
     file.commit()?;
+
+    if !result.estimates.is_empty() {
+        let path = out_dir.join("estimates.csv");
+        let mut file = PendingFile::create(&path)?;
+        deckland_sim::write_estimates_csv(&result.estimates, &mut file)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        file.commit()?;
+    }
 
     if !result.frames.is_empty() {
         write_file(
@@ -462,6 +471,9 @@ fn print_summary(
         summary.real_time_factor
     );
     let mut written = vec!["summary.json", "trajectory.csv"];
+    if summary.law == "sea" {
+        written.push("estimates.csv");
+    }
     if summary.vision.is_some() {
         written.push("vision.csv");
     }

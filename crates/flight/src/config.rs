@@ -148,6 +148,139 @@ pub enum FeatureInput {
     Tracked(Tracking),
 }
 
+/// Which landing law flies, with what the flight stack estimates for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Law {
+    /// The paper's law as it stands: proportional on `q` and `W`, nothing fed forward, the
+    /// desired flow constant, holds at a world altitude.
+    Paper,
+    /// The law at sea ([`SeaLaw`]).
+    Sea(SeaLaw),
+}
+
+impl Law {
+    /// The name in scenario files and summaries.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Sea(_) => "sea",
+        }
+    }
+}
+
+/// The law at sea: the paper's law with the disturbance observer's estimate and the deck's
+/// estimated acceleration fed forward (see `deckland_ibvs::LandingController::command`), the
+/// deck's acceleration in the latency compensation, holds relative to the estimated deck, and
+/// the final descent committed in a calm window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeaLaw {
+    /// The disturbance observer.
+    pub observer: crate::DisturbanceObserverConfig,
+    /// The deck-motion estimator.
+    pub deck: crate::DeckEstimatorConfig,
+    /// Whether the deck's estimated acceleration is fed forward in the law and in the latency
+    /// compensation.
+    pub deck_feedforward: bool,
+    /// The commit and the final descent.
+    pub commit: Commit,
+}
+
+impl Default for SeaLaw {
+    fn default() -> Self {
+        Self {
+            observer: Default::default(),
+            deck: Default::default(),
+            deck_feedforward: true,
+            commit: Commit::default(),
+        }
+    }
+}
+
+/// The commit: below the commit height the descent stops (the law holds its height over the
+/// deck, `w_d = 0`) until the deck's predicted motion is calm, then the final descent flies a
+/// faster desired flow to contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Commit {
+    /// Wait for a calm window (otherwise the final descent starts at the commit height).
+    pub calm_window: bool,
+    /// The commit height is the larger of the mission's `commit_height_m` and this many times
+    /// the estimated significant heave amplitude.
+    pub heave_factor: f64,
+    /// Calm: the deck's predicted vertical speed stays below this over the horizon (m/s).
+    pub calm_deck_speed_mps: f64,
+    /// How far ahead the deck must be calm (s): about the final descent's duration.
+    pub horizon_s: f64,
+    /// The longest wait (s); then the final descent starts anyway.
+    pub timeout_s: f64,
+    /// The final descent's desired flow (1/s).
+    pub final_w_d_per_s: f64,
+    /// The desired flow changes at most by `final_w_d_per_s` in this time (s), so that `k3`
+    /// never sees a step.
+    pub ramp_s: f64,
+}
+
+impl Default for Commit {
+    fn default() -> Self {
+        Self {
+            calm_window: true,
+            // Twice the significant amplitude: the heave stays below the commit height in all
+            // but one wave in a few thousand (Rayleigh amplitudes).
+            heave_factor: 2.0,
+            // A third of sea state 4's significant heave speed (about 0.9 m/s).
+            calm_deck_speed_mps: 0.3,
+            horizon_s: 4.0,
+            // Two wave groups of a sea-state-4 swell.
+            timeout_s: 30.0,
+            // From 2 m to the gear's 0.2 m in ln(10)/0.6 ≈ 4 s, touching at about 0.12 m/s.
+            final_w_d_per_s: 0.6,
+            ramp_s: 1.0,
+        }
+    }
+}
+
+impl Commit {
+    /// Checks the settings, named by their scenario keys.
+    pub fn validate(&self) -> Result<(), OutOfRange> {
+        check_range(
+            "controller.commit_heave_factor",
+            self.heave_factor,
+            0.0,
+            10.0,
+            "[0, 10]",
+        )?;
+        check_range(
+            "controller.calm_deck_speed_mps",
+            self.calm_deck_speed_mps,
+            0.0,
+            10.0,
+            "[0, 10] m/s",
+        )?;
+        check_range(
+            "controller.calm_horizon_s",
+            self.horizon_s,
+            0.0,
+            30.0,
+            "[0, 30] s",
+        )?;
+        check_range(
+            "controller.calm_timeout_s",
+            self.timeout_s,
+            0.0,
+            600.0,
+            "[0, 600] s",
+        )?;
+        check_range(
+            "controller.final_w_d_per_s",
+            self.final_w_d_per_s,
+            1e-3,
+            10.0,
+            "(0, 10] 1/s",
+        )?;
+        check_range("controller.w_d_ramp_s", self.ramp_s, 0.0, 60.0, "[0, 60] s")?;
+        Ok(())
+    }
+}
+
 /// The outer loop's rate (Hz): the paper's 150 Hz, several times the 30 fps camera and well
 /// below the 1 kHz attitude loop.
 pub const PAPER_CONTROL_HZ: u64 = 150;
@@ -157,6 +290,8 @@ pub const PAPER_CONTROL_HZ: u64 = 150;
 pub struct FlightConfig {
     /// The landing law's gains.
     pub gains: LandingGains,
+    /// Which law, with its estimators.
+    pub law: Law,
     /// The motors are cut at this measured height (m), unless `contact_touchdown` is set.
     pub d_cut_m: f64,
     /// Cut on touchdown felt by the IMU instead of at `d_cut_m`.
@@ -188,6 +323,7 @@ impl FlightConfig {
     pub fn new(landmarks_in_deck_m: Vec<Vector3<f64>>) -> Self {
         Self {
             gains: LandingGains::default(),
+            law: Law::Paper,
             d_cut_m: deckland_ibvs::PAPER_CUT_HEIGHT_M,
             contact_touchdown: None,
             mission: MissionSpec::default(),
@@ -208,6 +344,11 @@ impl FlightConfig {
             .validate()
             .map_err(|deckland_ibvs::IbvsError::OutOfRange(e)| e)?;
         deckland_core::check_positive("touchdown.d_cut_m", self.d_cut_m)?;
+        if let Law::Sea(sea) = &self.law {
+            sea.observer.validate()?;
+            sea.deck.validate()?;
+            sea.commit.validate()?;
+        }
         if let Some(contact) = &self.contact_touchdown {
             contact.validate()?;
         }

@@ -82,6 +82,12 @@ impl ImuBuffer {
         self.samples.make_contiguous()
     }
 
+    /// The samples, oldest first, as the last [`ImuBuffer::samples`] left them contiguous
+    /// (samples pushed since then are not included).
+    pub fn contiguous_samples(&self) -> &[InertialSample] {
+        self.samples.as_slices().0
+    }
+
     /// Time of the newest sample, if any.
     pub fn newest_sample_ns(&self) -> Option<Nanos> {
         self.samples.back().map(|s| s.time_ns)

@@ -15,9 +15,12 @@
 //! Frames: world NED, body FRD. Time: integer nanoseconds on the flight computer's (IMU's)
 //! clock. Pure: no I/O, no clock, no printing.
 
+mod at_sea;
 mod camera;
 mod command;
 mod config;
+mod deck;
+mod disturbance;
 mod error;
 mod fix;
 mod imu;
@@ -25,12 +28,15 @@ mod mission;
 mod stack;
 mod touchdown;
 
+pub use at_sea::{CommitReason, Descent};
 pub use camera::{CameraFrontEnd, MeasuredFrame};
 pub use command::{Command, PositionReference, VehicleEstimate};
 pub use config::{
-    Compensation, FeatureInput, FlightConfig, HoldFrame, MissionMode, MissionSpec,
-    PAPER_CONTROL_HZ, TargetLostPolicy, Tracking,
+    Commit, Compensation, FeatureInput, FlightConfig, HoldFrame, Law, MissionMode, MissionSpec,
+    PAPER_CONTROL_HZ, SeaLaw, TargetLostPolicy, Tracking,
 };
+pub use deck::{DeckEstimatorConfig, DeckMotionEstimator, DeckVertical};
+pub use disturbance::{DisturbanceObserver, DisturbanceObserverConfig};
 pub use error::FlightError;
 pub use fix::DeckFix;
 pub use imu::ImuBuffer;

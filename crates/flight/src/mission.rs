@@ -32,6 +32,9 @@ pub struct LostTarget {
     pub deck_velocity_in_world_mps: Vector3<f64>,
     /// How high the climb goes (NED down, m), if known.
     pub ceiling_down_m: Option<f64>,
+    /// With the law at sea and a deck estimate: the height over the deck where it was lost,
+    /// and how high over the deck the climb goes (m). The hold then follows the deck's heave.
+    pub above_deck_m: Option<(f64, f64)>,
 }
 
 impl Phase {
@@ -67,4 +70,12 @@ pub struct MissionEvents {
     pub flow_rejected_count: u32,
     /// The deck velocity the last hold moved with (world NED, m/s), for `hold_frame = "deck"`.
     pub held_deck_velocity_mps: Option<[f64; 3]>,
+    /// The law at sea: the commit height in use when the descent reached it (m).
+    pub commit_height_m: Option<f64>,
+    /// When the descent reached the commit height and began its calm-window wait (s).
+    pub commit_wait_started_s: Option<f64>,
+    /// When the final descent began (s), and why.
+    pub final_descent_s: Option<f64>,
+    /// Why the final descent began.
+    pub commit_reason: Option<crate::at_sea::CommitReason>,
 }

@@ -19,9 +19,10 @@ use deckland_ibvs::{
     TouchdownCut, VisualMeasurement,
 };
 
+use crate::at_sea::{AtSea, Descent};
 use crate::command::{Command, PositionReference, VehicleEstimate};
 use crate::config::{
-    Compensation, FeatureInput, FlightConfig, HoldFrame, MissionMode, TargetLostPolicy,
+    Compensation, FeatureInput, FlightConfig, HoldFrame, Law, MissionMode, TargetLostPolicy,
 };
 use crate::error::FlightError;
 use crate::fix::DeckFix;
@@ -60,8 +61,13 @@ pub struct FlightStack {
     measurement: Option<VisualMeasurement>,
     /// The land detector, when the cut is on contact.
     contact: Option<ContactDetector>,
-    /// The acceleration the last tick commanded, when it commanded one (world, m/s²).
+    /// The acceleration the last tick expects the vehicle to fly, when it commanded one
+    /// (world, m/s²): what it sent plus the estimated disturbance.
     commanded_acceleration_in_world_mps2: Option<Vector3<f64>>,
+    /// The acceleration the last tick sent, when it sent one (world, m/s²).
+    sent_acceleration_in_world_mps2: Option<Vector3<f64>>,
+    /// The law at sea's estimators and descent schedule.
+    at_sea: Option<AtSea>,
 }
 
 impl FlightStack {
@@ -82,6 +88,10 @@ impl FlightStack {
             MissionMode::HoverThenLand => Phase::Hover,
             MissionMode::TrackSinusoid { .. } => Phase::Track,
         };
+        let at_sea = match config.law {
+            Law::Paper => None,
+            Law::Sea(sea) => Some(AtSea::new(sea)),
+        };
         Ok(Self {
             imu: ImuBuffer::new(config.imu_history_ns),
             contact: config.contact_touchdown.map(ContactDetector::new),
@@ -98,6 +108,8 @@ impl FlightStack {
             events: MissionEvents::default(),
             measurement: None,
             commanded_acceleration_in_world_mps2: None,
+            sent_acceleration_in_world_mps2: None,
+            at_sea,
         })
     }
 
@@ -126,6 +138,35 @@ impl FlightStack {
         &self.imu
     }
 
+    /// The law at sea: the estimated disturbance per unit mass (world NED, m/s²).
+    pub fn estimated_disturbance_in_world_mps2(&self) -> Option<Vector3<f64>> {
+        self.at_sea
+            .as_ref()
+            .map(|sea| sea.observer.estimate_in_world_mps2())
+    }
+
+    /// The law at sea: the deck's estimated vertical motion at `time_ns` (filtered while
+    /// frames measure the height, predicted after that).
+    pub fn estimated_deck(&self, time_ns: Nanos) -> Option<crate::DeckVertical> {
+        self.at_sea.as_ref()?.deck_now(time_ns)
+    }
+
+    /// The law at sea: the deck's motion at `time_ns` as the AR model predicts it from its
+    /// newest sample (for the prediction's error against the truth).
+    pub fn predicted_deck(&self, time_ns: Nanos) -> Option<crate::DeckVertical> {
+        self.at_sea.as_ref()?.deck.predicted_vertical_at(time_ns)
+    }
+
+    /// The law at sea: the estimated significant heave amplitude (m).
+    pub fn estimated_heave_amplitude_m(&self) -> Option<f64> {
+        self.at_sea.as_ref()?.deck.heave_amplitude_m()
+    }
+
+    /// The law at sea: where the descent stands.
+    pub fn descent(&self) -> Option<Descent> {
+        self.at_sea.as_ref().map(|sea| sea.descent)
+    }
+
     /// Whether the motors have been cut.
     pub fn motors_cut(&self) -> bool {
         self.cut.is_cut()
@@ -146,6 +187,9 @@ impl FlightStack {
     pub fn on_frame(&mut self, arrived_ns: Nanos, features: &FrameFeatures) {
         if self.tracker.update(features, self.imu.samples()) == FlowVerdict::Rejected {
             self.events.flow_rejected_count += 1;
+        }
+        if let (Some(sea), Some(height_m)) = (self.at_sea.as_mut(), features.height_m) {
+            sea.on_height(features.time_ns, height_m);
         }
         if features.centroid_q.is_some() {
             self.frames_with_target += 1;
@@ -197,6 +241,9 @@ impl FlightStack {
     /// Complete features for a [`FeatureInput::Direct`] stack, valid at their time; the next
     /// tick uses them as they are.
     pub fn on_features(&mut self, measurement: &VisualMeasurement) {
+        if let (Some(sea), Some(height_m)) = (self.at_sea.as_mut(), measurement.height_m) {
+            sea.on_height(measurement.time_ns, height_m);
+        }
         self.direct = Some(*measurement);
     }
 
@@ -209,7 +256,12 @@ impl FlightStack {
                 let carried = match tracking.compensation {
                     Compensation::None => state,
                     Compensation::Gyro => state.propagated(self.imu.samples(), now_ns, false),
-                    Compensation::Imu => state.propagated(self.imu.samples(), now_ns, true),
+                    Compensation::Imu => {
+                        let deck = self.at_sea.as_ref().map_or_else(Vector3::zeros, |sea| {
+                            sea.deck_acceleration_in_world(now_ns)
+                        });
+                        state.propagated_over_deck(self.imu.samples(), now_ns, true, &deck)
+                    }
                 };
                 Some((
                     carried.measurement(),
@@ -228,6 +280,19 @@ impl FlightStack {
     /// One control tick at `now_ns` (called at `config.control_hz`).
     pub fn tick(&mut self, now_ns: Nanos, estimate: &VehicleEstimate) -> Command {
         let range_m = self.range_m.take();
+        let sent = self.sent_acceleration_in_world_mps2.take();
+        if let Some(sea) = self.at_sea.as_mut() {
+            self.imu.samples();
+            let imu = &self.imu;
+            sea.on_tick(
+                now_ns,
+                estimate,
+                imu.contiguous_samples(),
+                sent.as_ref(),
+                |t| imu.attitude_at(t),
+            );
+        }
+        let commit_height_m = self.commit_height_m();
         let measured = self.measure(now_ns);
         self.measurement = measured.map(|(m, _)| m);
         if self.cut.is_cut() {
@@ -257,7 +322,7 @@ impl FlightStack {
             Phase::Land => {
                 let lost = measured.is_some_and(|(m, arrived_ns)| {
                     now_ns.saturating_sub(arrived_ns) > mission.target_lost_after_ns
-                        && m.height_m.is_none_or(|d| d > mission.commit_height_m)
+                        && m.height_m.is_none_or(|d| d > commit_height_m)
                 });
                 if lost {
                     self.events.target_lost_count += 1;
@@ -283,11 +348,27 @@ impl FlightStack {
                             }),
                         _ => p.z,
                     });
+                    // Over an estimated deck the hold keeps its height over it.
+                    let deck_now = self.at_sea.as_ref().and_then(|sea| sea.deck_now(now_ns));
+                    let above_deck_m = match (deck_now, position) {
+                        (Some(deck), Some(p)) => {
+                            let height = deck.down_m - p.z;
+                            let ceiling = match mission.target_lost {
+                                TargetLostPolicy::Climb => (height + mission.climb_height_m).max(
+                                    start.position_in_world_m.map_or(0.0, |s| deck.down_m - s.z),
+                                ),
+                                _ => height,
+                            };
+                            Some((height, ceiling))
+                        }
+                        _ => None,
+                    };
                     self.phase = Phase::TargetLost(LostTarget {
                         since_ns: now_ns,
                         hold_position_in_world_m: position,
                         deck_velocity_in_world_mps: deck_velocity.unwrap_or_else(Vector3::zeros),
                         ceiling_down_m,
+                        above_deck_m,
                     });
                 }
             }
@@ -310,7 +391,19 @@ impl FlightStack {
         };
         let commanded = self.commanded_acceleration_in_world_mps2.take();
         if let Some(detector) = self.contact.as_mut() {
-            detector.on_height(cut_height);
+            match self.at_sea.as_ref() {
+                None => detector.on_height(cut_height),
+                Some(sea) => {
+                    // The law at sea arms the detector only in the final descent (a gust while
+                    // waiting over the deck is no touchdown), with its threshold at half the
+                    // law's push into the deck.
+                    if matches!(sea.descent, Descent::Final { .. }) {
+                        detector.on_height(cut_height);
+                    }
+                    let push = self.config.gains.k3_mps * sea.w_d_per_s().unwrap_or(0.0);
+                    detector.set_residual_floor(0.5 * push);
+                }
+            }
             let samples = self.imu.samples();
             let fresh =
                 samples.partition_point(|s| detector.counted_ns().is_some_and(|t| s.time_ns <= t));
@@ -326,11 +419,52 @@ impl FlightStack {
         }
 
         let t_s = seconds(now_ns - start.time_ns);
+        // The law at sea's holds push back on the estimated disturbance too.
+        let hold_feedforward = self
+            .at_sea
+            .as_ref()
+            .map_or_else(Vector3::zeros, |sea| -sea.observer.estimate_in_world_mps2());
+        let hold = |position, velocity, acceleration: Vector3<f64>| {
+            hold(position, velocity, acceleration + hold_feedforward)
+        };
         match (self.phase, measured) {
             (Phase::Land, Some((m, _))) => {
-                let command_in_body = self.controller.acceleration_command_in_body(&m);
-                let acceleration = estimate.world_from_body.transform_vector(&command_in_body);
-                self.commanded_acceleration_in_world_mps2 = Some(acceleration);
+                let r = estimate.world_from_body;
+                let (command_in_body, expected_offset) = match self.at_sea.as_mut() {
+                    None => (
+                        self.controller.acceleration_command_in_body(&m),
+                        Vector3::zeros(),
+                    ),
+                    Some(sea) => {
+                        let (w_d, reason) = sea.desired_flow(
+                            now_ns,
+                            m.height_m,
+                            commit_height_m,
+                            self.config.gains.w_d_per_s,
+                            self.config.control_hz,
+                        );
+                        match sea.descent {
+                            Descent::Waiting { since_ns } if since_ns == now_ns => {
+                                self.events.commit_wait_started_s = Some(seconds(now_ns));
+                                self.events.commit_height_m = Some(commit_height_m);
+                            }
+                            _ => {}
+                        }
+                        if let Some(reason) = reason {
+                            self.events.final_descent_s = Some(seconds(now_ns));
+                            self.events.commit_reason = Some(reason);
+                            self.events.commit_height_m.get_or_insert(commit_height_m);
+                        }
+                        let mu = r.inverse_transform_vector(&sea.estimated_mu_in_world(now_ns));
+                        (
+                            self.controller.command(&m, w_d, &mu),
+                            sea.observer.estimate_in_world_mps2(),
+                        )
+                    }
+                };
+                let acceleration = r.transform_vector(&command_in_body);
+                self.sent_acceleration_in_world_mps2 = Some(acceleration);
+                self.commanded_acceleration_in_world_mps2 = Some(acceleration + expected_offset);
                 Command::AccelerationInWorld {
                     acceleration_in_world_mps2: acceleration,
                 }
@@ -370,6 +504,25 @@ impl FlightStack {
                 let since_s = seconds(now_ns - lost.since_ns);
                 let climbed_m = mission.climb_speed_mps * since_s;
                 let mut velocity = lost.deck_velocity_in_world_mps;
+                let deck_now = self.at_sea.as_ref().and_then(|sea| sea.deck_now(now_ns));
+                if let (Some(held), Some((height_m, ceiling_m)), Some(deck)) =
+                    (lost.hold_position_in_world_m, lost.above_deck_m, deck_now)
+                {
+                    // Over the estimated deck: up from the height where it was lost toward the
+                    // ceiling, both over the deck, following its heave.
+                    let mut reference = held + lost.deck_velocity_in_world_mps * since_s;
+                    let above_m = (height_m + climbed_m).min(ceiling_m);
+                    reference.z = deck.down_m - above_m;
+                    velocity.z = deck.velocity_down_mps;
+                    if above_m < ceiling_m {
+                        velocity.z -= mission.climb_speed_mps;
+                    }
+                    return hold(
+                        Some(reference),
+                        velocity,
+                        Vector3::z() * deck.acceleration_down_mps2,
+                    );
+                }
                 let reference = match (lost.hold_position_in_world_m, lost.ceiling_down_m) {
                     (Some(held), Some(ceiling_down_m)) => {
                         let mut reference = held + lost.deck_velocity_in_world_mps * since_s;
@@ -400,6 +553,16 @@ impl FlightStack {
             }
             (Phase::Aborted, _) => Command::Abort,
         }
+    }
+}
+
+impl FlightStack {
+    /// The commit height now (m): the mission's, raised over a heaving deck by the law at sea.
+    fn commit_height_m(&self) -> f64 {
+        let mission = self.config.mission.commit_height_m;
+        self.at_sea
+            .as_ref()
+            .map_or(mission, |sea| sea.commit_height_m(mission))
     }
 }
 

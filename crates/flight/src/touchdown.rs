@@ -90,6 +90,8 @@ pub struct ContactDetector {
     /// The newest IMU sample already counted (ns).
     counted_ns: Option<Nanos>,
     detected: bool,
+    /// A floor under the residual threshold (m/s²), and twice it under the jolt's.
+    residual_floor_mps2: f64,
 }
 
 impl ContactDetector {
@@ -101,7 +103,15 @@ impl ContactDetector {
             residual_mps2: 0.0,
             counted_ns: None,
             detected: false,
+            residual_floor_mps2: 0.0,
         }
+    }
+
+    /// Raises the residual threshold to at least `floor_mps2` (and the jolt's to twice it):
+    /// the law at sea pushes into the deck with `k3 w_d`, more than a gust's innovation, and
+    /// sets the floor at half of that push.
+    pub fn set_residual_floor(&mut self, floor_mps2: f64) {
+        self.residual_floor_mps2 = floor_mps2.max(0.0);
     }
 
     /// The averaged residual (m/s²).
@@ -151,8 +161,9 @@ impl ContactDetector {
             let dt_s = previous.map_or(0.0, |t| (sample.time_ns - t) as f64 * 1e-9);
             let weight = (dt_s / self.config.window_s).min(1.0);
             self.residual_mps2 += weight * (residual - self.residual_mps2);
-            self.detected |=
-                self.residual_mps2 > self.config.residual_mps2 || residual > self.config.jolt_mps2;
+            let floor = self.residual_floor_mps2;
+            self.detected |= self.residual_mps2 > self.config.residual_mps2.max(floor)
+                || residual > self.config.jolt_mps2.max(2.0 * floor);
         }
         self.detected
     }

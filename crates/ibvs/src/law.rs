@@ -20,6 +20,40 @@
 //!   rate `w_d`, so the lateral error shrinks by `(d_cut/d_0)^(1/(k2 w_d))` ≈ 3·10⁻⁶ from 5 m.
 //! - `k1 = 1 m/s²`: at 5 m the lateral loop is `s² + 0.4 s + 0.2` (ζ ≈ 0.45); near the cut its
 //!   fastest pole is ≈ 4.4 rad/s, several times slower than the attitude loop.
+//!
+//! # Feedforward of what the flight stack estimates
+//!
+//! The image dynamics under a disturbance are `Ṽ̇ = (1/m)F + μ` with `μ = Rᵀ(μ_w/m − α_T)`: the
+//! disturbance force per unit mass and the deck's acceleration (`Ṽ = V − V_T` in body axes, the
+//! rotation terms as in the paper). The paper's law leaves `μ` to its gains: along η the
+//! condition `k3 w_d > max|ηᵀμ|` must hold, and across η a steady `μ_⊥` is balanced by the
+//! centroid term, `k1 q = −μ_⊥` at rest, a lateral offset `d·|μ_⊥|/k1` (0.13 m at 0.4 m for a
+//! 0.5 N force on 1.5 kg).
+//!
+//! With estimates `μ̂_w` (a disturbance observer) and `α̂_T` (a deck-motion estimator) the law
+//! subtracts `μ̂ = Rᵀ(μ̂_w/m − α̂_T)` ([`LandingController::command`]). The closed loop is the
+//! paper's with `μ` replaced by the residual `μ̃ = μ − μ̂`, so the theorem carries over
+//! unchanged with the residual in the condition:
+//!
+//! ```text
+//! k3 w_d > max |ηᵀμ̃| + ε.
+//! ```
+//!
+//! Assumptions: the autopilot realises `(1/m)F` (its lag is in the observer's model, not in the
+//! loop), η is the deck's normal, and `μ̃` is bounded. For a first-order observer of time
+//! constant `τ` whose error obeys `μ̃̇_w = −μ̃_w/τ + μ̇_w/m` independently of the control (the
+//! separation property the flight stack's observer has when its lag model is exact), `|μ̃_w|`
+//! decays from its initial value to at most `τ max|μ̇_w|/m` plus the accelerometer's bias: a
+//! steady force leaves no residual, a wind gust a residual proportional to how fast it
+//! changes. Across η, the residual sets the lateral offset `d·|μ̃_⊥|/k1`, which vanishes with a
+//! steady force; the lateral convergence of the paper (exponential in `q`, `W` once the height
+//! is bounded away from zero) is otherwise untouched because the feedforward does not depend on
+//! `q` or `W`. Nothing requires the height: the feedforward keeps the law image-based.
+//!
+//! The same argument allows a time-varying desired flow: `w_d(t) ≥ w_min > 0` gives the
+//! condition with `k3 w_min`, and `w_d = 0` (a hold at constant height over the deck, the
+//! calm-window wait) drops the descent but keeps `ηᵀW → 0` exponentially while `|ηᵀμ̃|` is
+//! small, so the height stays bounded away from zero.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -89,14 +123,28 @@ impl LandingController {
         &self.gains
     }
 
-    /// The commanded `(1/m)F` in body axes (m/s², gravity included) for a measurement.
+    /// The commanded `(1/m)F` in body axes (m/s², gravity included) for a measurement: the
+    /// paper's law with its gains.
     pub fn acceleration_command_in_body(&self, measurement: &VisualMeasurement) -> Vector3<f64> {
+        self.command(measurement, self.gains.w_d_per_s, &Vector3::zeros())
+    }
+
+    /// The law with the desired flow `w_d_per_s` (the gains' own, or the flight stack's
+    /// schedule of it) less the estimated `μ̂ = Rᵀ(μ̂_w/m − α̂_T)` in body axes (m/s²), as the
+    /// module documentation derives.
+    pub fn command(
+        &self,
+        measurement: &VisualMeasurement,
+        w_d_per_s: f64,
+        estimated_mu_in_body_mps2: &Vector3<f64>,
+    ) -> Vector3<f64> {
         let g = &self.gains;
         let eta = measurement.deck_normal_in_body.into_inner();
         let w = &measurement.flow_w_per_s;
         let q = &measurement.centroid_q;
         let tangential = Matrix3::identity() - eta * eta.transpose();
-        -(tangential * (w * g.k2_s - q)) * g.k1_mps2 + eta * (g.k3_mps * (g.w_d_per_s - eta.dot(w)))
+        -(tangential * (w * g.k2_s - q)) * g.k1_mps2 + eta * (g.k3_mps * (w_d_per_s - eta.dot(w)))
+            - estimated_mu_in_body_mps2
     }
 }
 
@@ -165,6 +213,33 @@ mod tests {
             rotation * law.acceleration_command_in_body(&base),
             epsilon = 1e-14
         );
+    }
+
+    #[test]
+    fn the_feedforward_cancels_a_steady_disturbance_at_the_target() {
+        // Over the target at the desired flow, a disturbance μ needs −μ and nothing else: the
+        // paper's law alone would need an offset q to balance it.
+        let law = LandingController::new(LandingGains::default()).unwrap();
+        let at_rest = measurement(Vector3::z(), Vector3::new(0.0, 0.0, 0.1));
+        let mu = Vector3::new(0.3, -0.2, -0.9);
+        let command = law.command(&at_rest, 0.1, &mu);
+        assert_relative_eq!(command, -mu, epsilon = 1e-15);
+        // The lateral offset the paper's law needs for the same push: q = −μ_⊥/k1.
+        let k1 = law.gains().k1_mps2;
+        let offset = measurement(
+            Vector3::new(-mu.x / k1, -mu.y / k1, 1.0),
+            Vector3::new(0.0, 0.0, 0.1),
+        );
+        let paper = law.acceleration_command_in_body(&offset);
+        assert_relative_eq!(paper.x + mu.x, 0.0, epsilon = 1e-15);
+        assert_relative_eq!(paper.y + mu.y, 0.0, epsilon = 1e-15);
+        // A zero desired flow holds the height: no vertical command at zero flow.
+        let hold = law.command(
+            &measurement(Vector3::z(), Vector3::zeros()),
+            0.0,
+            &Vector3::zeros(),
+        );
+        assert_relative_eq!(hold.norm(), 0.0, epsilon = 1e-15);
     }
 
     #[test]

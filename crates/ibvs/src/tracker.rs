@@ -16,8 +16,9 @@
 //! `η = Rᵀn`; the normal is held in world axes between frames (the deck's own turning, a few
 //! degrees a second, is not carried) and given up for level when no frame has measured it for
 //! half a second. The deck's own acceleration is not
-//! observable here and is taken as zero (a heave of 0.1 m/s² over a 30 ms latency is 3 mm/s); the
-//! vehicle's comes from the accelerometer's specific force `f`: `a = R f + g e3`. The attitude is
+//! observable here; it is taken as zero (a heave of 0.1 m/s² over a 30 ms latency is 3 mm/s)
+//! unless the caller estimates it ([`TrackedFeatures::propagated_over_deck`], the flight stack's
+//! deck-motion estimator: sea state 4's 0.7 m/s² over 60 ms is 4 cm/s). The vehicle's comes from the accelerometer's specific force `f`: `a = R f + g e3`. The attitude is
 //! carried with the gyro. Over each interval the tracker integrates these on the IMU samples:
 //!
 //! - from one frame to the next, so that a feature the frame does not measure is dead-reckoned
@@ -141,6 +142,20 @@ impl TrackedFeatures {
         to_ns: u64,
         integrate_acceleration: bool,
     ) -> Self {
+        self.propagated_over_deck(samples, to_ns, integrate_acceleration, &Vector3::zeros())
+    }
+
+    /// As [`TrackedFeatures::propagated`], over a deck whose own acceleration is estimated as
+    /// `deck_acceleration_in_world_mps2` (world NED): the flow takes `(a − α_T)/d`, the
+    /// vehicle's acceleration relative to the deck, instead of `a/d`.
+    pub fn propagated_over_deck(
+        &self,
+        samples: &[InertialSample],
+        to_ns: u64,
+        integrate_acceleration: bool,
+        deck_acceleration_in_world_mps2: &Vector3<f64>,
+    ) -> Self {
+        let deck = deck_acceleration_in_world_mps2;
         let mut state = *self;
         let start = samples.partition_point(|s| s.time_ns <= self.time_ns);
         let mut last = None;
@@ -149,20 +164,26 @@ impl TrackedFeatures {
                 break;
             }
             let end_ns = sample.time_ns.min(to_ns);
-            state.advance(sample, end_ns, integrate_acceleration);
+            state.advance(sample, end_ns, integrate_acceleration, deck);
             last = Some(sample);
         }
         if state.time_ns < to_ns
             && let Some(sample) = last.or(samples.last())
         {
-            state.advance(sample, to_ns, integrate_acceleration);
+            state.advance(sample, to_ns, integrate_acceleration, deck);
         }
         state.time_ns = state.time_ns.max(to_ns);
         state
     }
 
     /// One explicit step to `end_ns` with `sample`'s rate and specific force.
-    fn advance(&mut self, sample: &InertialSample, end_ns: u64, integrate_acceleration: bool) {
+    fn advance(
+        &mut self,
+        sample: &InertialSample,
+        end_ns: u64,
+        integrate_acceleration: bool,
+        deck_acceleration_in_world_mps2: &Vector3<f64>,
+    ) {
         if end_ns <= self.time_ns {
             return;
         }
@@ -180,7 +201,8 @@ impl TrackedFeatures {
             && integrate_acceleration
         {
             let accel = mid_attitude.transform_vector(&sample.specific_force_in_body_mps2)
-                + GRAVITY_MPS2 * e3;
+                + GRAVITY_MPS2 * e3
+                - deck_acceleration_in_world_mps2;
             self.flow_in_world_per_s += (accel / height + w * closing) * dt;
             self.height_m = Some(height * (-closing * dt).exp());
         } else {

@@ -38,7 +38,7 @@ pub use contact::{
     ContactReport, SETTLE_S, SETTLE_TIMEOUT_S, SETTLED_RATE_RADPS, SETTLED_SPEED_MPS, TIP_OVER_DEG,
 };
 pub use outcome::{LandingOutcome, RunResult, SimError, TouchdownReport};
-pub use records::{TelemetryRecord, write_trajectory_csv};
+pub use records::{EstimateRecord, TelemetryRecord, write_estimates_csv, write_trajectory_csv};
 pub use rng::{RngStream, stream_rng};
 pub use scenario::{
     BUILT_IN_SCENARIOS, CameraPipelineSpec, CameraSpec, DEFAULT_SCENARIO_TOML, DeckSpec,
@@ -53,7 +53,8 @@ pub use sensors::latency::MeasurementTiming;
 pub use sensors::{FrameRecord, PipelineTimes, RecordedFrame};
 pub use simulation::{RecordedImu, Simulation, flight_config, run, scenario_convergence};
 pub use summary::{
-    ErrorStats, FeatureErrors, RunSummary, TheoremCheck, VisionSummary, summary_cells,
+    ErrorStats, EstimatorErrors, FeatureErrors, RunSummary, TheoremCheck, VisionSummary,
+    summary_cells,
 };
 pub use sweep::{SweepError, SweepGrid, SweepPoint, describe_point};
 pub use truth::TruthSnapshot;

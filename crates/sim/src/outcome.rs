@@ -128,6 +128,8 @@ pub struct RunResult {
     /// Wall time of the camera pipeline (camera runs only). It is measured, so it differs
     /// between runs that are otherwise identical: compare records and frames, not whole results.
     pub pipeline_times: PipelineTimes,
+    /// The law at sea's estimates beside the truth, one per tick (empty for the paper's law).
+    pub estimates: Vec<crate::records::EstimateRecord>,
 }
 
 impl RunResult {

@@ -231,3 +231,51 @@ pub fn write_trajectory_csv<W: Write>(
     csv.flush()?;
     Ok(())
 }
+
+/// What the law at sea's estimators said at one tick, beside the truth they estimate: written
+/// as `estimates.csv` for runs that fly it. Frames: world NED, down positive.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EstimateRecord {
+    /// Simulation time (s).
+    pub time_s: f64,
+    /// Where the descent stands: `approach`, `waiting` or `final`.
+    pub descent: &'static str,
+    /// The observer's disturbance per unit mass, north (m/s²).
+    pub disturbance_north_mps2: f64,
+    /// East (m/s²).
+    pub disturbance_east_mps2: f64,
+    /// Down (m/s²).
+    pub disturbance_down_mps2: f64,
+    /// The true external acceleration over the last tick (drag, wind, the disturbance force:
+    /// the acceleration less the rotors' thrust and gravity), north (m/s²).
+    pub true_disturbance_north_mps2: f64,
+    /// East (m/s²).
+    pub true_disturbance_east_mps2: f64,
+    /// Down (m/s²).
+    pub true_disturbance_down_mps2: f64,
+    /// The deck's estimated depth (m; NaN without an estimate).
+    pub deck_down_m: f64,
+    /// Its estimated vertical velocity (m/s).
+    pub deck_velocity_down_mps: f64,
+    /// Its estimated vertical acceleration (m/s²).
+    pub deck_acceleration_down_mps2: f64,
+    /// The true deck's vertical acceleration (m/s²).
+    pub true_deck_acceleration_down_mps2: f64,
+    /// The deck's depth one second ahead as predicted now (m; NaN while the model cannot).
+    pub deck_predicted_1s_down_m: f64,
+    /// The estimated significant heave amplitude (m; NaN until estimated).
+    pub heave_amplitude_m: f64,
+}
+
+/// Writes `records` as CSV with a header row.
+pub fn write_estimates_csv<W: Write>(
+    records: &[EstimateRecord],
+    writer: W,
+) -> Result<(), csv::Error> {
+    let mut csv = csv::Writer::from_writer(writer);
+    for record in records {
+        csv.serialize(record)?;
+    }
+    csv.flush()?;
+    Ok(())
+}

@@ -35,7 +35,7 @@ use deckland_vision::perception::PerceptionConfig;
 use crate::camera::scenario_renderer;
 use crate::contact::{ContactMonitor, SETTLE_TIMEOUT_S};
 use crate::outcome::{LandingOutcome, RunResult, SimError, TouchdownReport};
-use crate::records::TelemetryRecord;
+use crate::records::{EstimateRecord, TelemetryRecord};
 use crate::rng::{RngStream, stream_rng};
 use crate::scenario::{MeasurementSpec, Scenario};
 use crate::schedule::RateSchedule;
@@ -96,6 +96,7 @@ pub fn flight_config(scenario: &Scenario) -> FlightConfig {
     };
     FlightConfig {
         gains: scenario.gains,
+        law: scenario.law,
         d_cut_m: scenario.d_cut_m,
         contact_touchdown: scenario.touchdown.contact,
         mission: scenario.mission,
@@ -145,6 +146,10 @@ pub struct Simulation {
     tick: u64,
     time_ns: u64,
     previous_body: RigidBodyState,
+    /// The vehicle's true acceleration over the last physics step (world NED, m/s²).
+    true_acceleration_in_world_mps2: Vector3<f64>,
+    /// The law at sea's estimates, one per tick.
+    estimates: Vec<EstimateRecord>,
     records: Vec<TelemetryRecord>,
     min_height_m: f64,
     outcome: Option<LandingOutcome>,
@@ -236,7 +241,11 @@ impl Simulation {
             )
         });
         // The land detector of the contact cut feels the deck through the IMU.
-        let needs_imu = record || source.needs_imu() || scenario.touchdown.contact.is_some();
+        // So does the law at sea's disturbance observer.
+        let needs_imu = record
+            || source.needs_imu()
+            || scenario.touchdown.contact.is_some()
+            || matches!(scenario.law, deckland_flight::Law::Sea(_));
         let timing = match scenario.measurement {
             MeasurementSpec::Ideal { .. } => None,
             MeasurementSpec::Sensors { timing, .. } | MeasurementSpec::Camera { timing, .. } => {
@@ -271,6 +280,8 @@ impl Simulation {
             tick: 0,
             time_ns: 0,
             previous_body: body,
+            true_acceleration_in_world_mps2: Vector3::zeros(),
+            estimates: Vec::new(),
             records: Vec::with_capacity(
                 (scenario.duration_s * scenario.rates.control_hz as f64) as usize + 2,
             ),
@@ -366,6 +377,7 @@ impl Simulation {
                         + state.angular_velocity_in_body_radps);
                 let acceleration =
                     (state.velocity_in_world_mps - previous.velocity_in_world_mps) / step_s;
+                self.true_acceleration_in_world_mps2 = acceleration;
                 let mid_attitude = previous
                     .world_from_body
                     .try_slerp(&state.world_from_body, 0.5, 1e-12)
@@ -465,6 +477,7 @@ impl Simulation {
             frames,
             events: *self.stack.events(),
             pipeline_times,
+            estimates: self.estimates,
         }
     }
 
@@ -551,6 +564,47 @@ impl Simulation {
             motors_cut,
             phase.name(),
         ));
+        if let Some(descent) = self.stack.descent() {
+            self.push_estimate(truth, descent.name());
+        }
+    }
+
+    fn push_estimate(&mut self, truth: &TruthSnapshot, descent: &'static str) {
+        let now_ns = truth.time_ns;
+        let disturbance = self
+            .stack
+            .estimated_disturbance_in_world_mps2()
+            .unwrap_or_else(Vector3::zeros);
+        let thrust_n = self.world.wrench().thrust_n;
+        let thrust_acceleration = truth.body.world_from_body.transform_vector(&Vector3::new(
+            0.0,
+            0.0,
+            -thrust_n / self.scenario.vehicle.mass_kg,
+        ));
+        let true_disturbance = self.true_acceleration_in_world_mps2
+            - thrust_acceleration
+            - GRAVITY_MPS2 * Vector3::z();
+        let deck = self.stack.estimated_deck(now_ns);
+        let nan = f64::NAN;
+        self.estimates.push(EstimateRecord {
+            time_s: now_ns as f64 / 1e9,
+            descent,
+            disturbance_north_mps2: disturbance.x,
+            disturbance_east_mps2: disturbance.y,
+            disturbance_down_mps2: disturbance.z,
+            true_disturbance_north_mps2: true_disturbance.x,
+            true_disturbance_east_mps2: true_disturbance.y,
+            true_disturbance_down_mps2: true_disturbance.z,
+            deck_down_m: deck.map_or(nan, |d| d.down_m),
+            deck_velocity_down_mps: deck.map_or(nan, |d| d.velocity_down_mps),
+            deck_acceleration_down_mps2: deck.map_or(nan, |d| d.acceleration_down_mps2),
+            true_deck_acceleration_down_mps2: truth.deck.acceleration_in_world_mps2.z,
+            deck_predicted_1s_down_m: self
+                .stack
+                .predicted_deck(now_ns + 1_000_000_000)
+                .map_or(nan, |d| d.down_m),
+            heave_amplitude_m: self.stack.estimated_heave_amplitude_m().unwrap_or(nan),
+        });
     }
 }
 

@@ -55,6 +55,10 @@ pub struct RunSummary {
     pub limits: TouchdownLimits,
     /// Measurement source (`ideal`, `sensors` or `camera`).
     pub measurement: &'static str,
+    /// The landing law: `sea` or `paper`.
+    pub law: &'static str,
+    /// How well the law at sea's estimators did (runs that fly it).
+    pub estimators: Option<EstimatorErrors>,
     /// Phase changes and target losses.
     pub mission: MissionEvents,
     /// Errors of the measured features against the truth (sources other than `ideal`).
@@ -69,6 +73,75 @@ pub struct RunSummary {
     pub wall_time_s: f64,
     /// Simulated time over wall time.
     pub real_time_factor: f64,
+}
+
+/// The law at sea's estimators against the truth over a run, RMS.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EstimatorErrors {
+    /// The disturbance observer's error over the landing (m/s², the norm; ticks in the landing
+    /// phase a second after it began, so the observer has learnt).
+    pub disturbance_rms_mps2: Option<f64>,
+    /// The deck's estimated vertical acceleration against the truth (m/s²).
+    pub deck_acceleration_rms_mps2: Option<f64>,
+    /// The deck's depth predicted one second ahead against the true depth then (m).
+    pub deck_prediction_1s_rms_m: Option<f64>,
+    /// The true deck's vertical motion (m, RMS about its mean over the same instants), the
+    /// scale the prediction error compares with.
+    pub deck_heave_rms_m: Option<f64>,
+}
+
+impl EstimatorErrors {
+    /// The errors of `result`'s estimates (`None` for a run without them).
+    pub fn of_run(result: &RunResult) -> Option<Self> {
+        if result.estimates.is_empty() {
+            return None;
+        }
+        let rms = |sum: f64, n: usize| (n > 0).then(|| (sum / n as f64).sqrt());
+        let landing_from_s = result.events.landing_started_s.unwrap_or(0.0) + 1.0;
+        let (mut disturbance, mut nd) = (0.0, 0);
+        let (mut accel, mut na) = (0.0, 0);
+        for (e, r) in result.estimates.iter().zip(&result.records) {
+            if e.time_s >= landing_from_s && r.phase == "land" && !r.motors_cut {
+                let error = nalgebra::Vector3::new(
+                    e.disturbance_north_mps2 - e.true_disturbance_north_mps2,
+                    e.disturbance_east_mps2 - e.true_disturbance_east_mps2,
+                    e.disturbance_down_mps2 - e.true_disturbance_down_mps2,
+                );
+                disturbance += error.norm_squared();
+                nd += 1;
+            }
+            if e.deck_acceleration_down_mps2.is_finite() && !r.motors_cut {
+                accel +=
+                    (e.deck_acceleration_down_mps2 - e.true_deck_acceleration_down_mps2).powi(2);
+                na += 1;
+            }
+        }
+        // The prediction made at t against the truth at t + 1 s: records are one per tick.
+        let (mut prediction, mut np) = (0.0, 0);
+        let mut truths = Vec::new();
+        let times: Vec<f64> = result.records.iter().map(|r| r.time_s).collect();
+        for e in &result.estimates {
+            if !e.deck_predicted_1s_down_m.is_finite() {
+                continue;
+            }
+            let at = times.partition_point(|&t| t < e.time_s + 1.0 - 1e-9);
+            if let Some(r) = result.records.get(at).filter(|r| !r.motors_cut) {
+                prediction += (e.deck_predicted_1s_down_m - r.deck_down_m).powi(2);
+                truths.push(r.deck_down_m);
+                np += 1;
+            }
+        }
+        let heave = (!truths.is_empty()).then(|| {
+            let mean = truths.iter().sum::<f64>() / truths.len() as f64;
+            (truths.iter().map(|z| (z - mean).powi(2)).sum::<f64>() / truths.len() as f64).sqrt()
+        });
+        Some(Self {
+            disturbance_rms_mps2: rms(disturbance, nd),
+            deck_acceleration_rms_mps2: rms(accel, na),
+            deck_prediction_1s_rms_m: rms(prediction, np),
+            deck_heave_rms_m: heave,
+        })
+    }
 }
 
 impl RunSummary {
@@ -102,6 +175,8 @@ impl RunSummary {
             theorem: TheoremCheck::new(scenario, &result.convergence),
             limits: scenario.limits,
             measurement: scenario.measurement.name(),
+            law: scenario.law.name(),
+            estimators: EstimatorErrors::of_run(result),
             mission: result.events,
             feature_errors: match scenario.measurement {
                 crate::MeasurementSpec::Ideal { .. } => None,

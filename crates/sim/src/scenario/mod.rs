@@ -138,6 +138,8 @@ pub struct Scenario {
     pub target: TargetLayout,
     /// Landing-law gains.
     pub gains: LandingGains,
+    /// Which law flies (`controller.law`), with its estimators.
+    pub law: deckland_flight::Law,
     /// Height at which the motors are cut (m), when the cut is at a height.
     pub d_cut_m: f64,
     /// When the motors are cut, and what counts as a hard contact.
@@ -237,7 +239,7 @@ fn validate(
     let deck = sections::deck::validate(&raw.deck, origin, base_dir)?;
     let deck_heading_rad = sections::deck::heading_rad(&raw.deck, origin)?;
     let target = sections::target::validate(&raw.target, origin)?;
-    let gains = sections::controller::validate(&raw.controller, origin)?;
+    let (gains, law) = sections::controller::validate(&raw.controller, origin)?;
     let (d_cut_m, touchdown, limits) =
         sections::touchdown::validate(&raw.touchdown, initial.height_m, origin)?;
     let imu = sections::imu::validate(&raw.imu, origin)?;
@@ -314,6 +316,7 @@ fn validate(
         deck_heading_rad,
         target,
         gains,
+        law,
         d_cut_m,
         touchdown,
         limits,
