@@ -399,7 +399,36 @@ fn print_summary(
     if !theorem.omits.is_empty() {
         let _ = writeln!(text, "    not counted     {}", theorem.omits);
     }
+    if let Some(margin) = &summary.margin {
+        let _ = writeln!(
+            text,
+            "  run margin        vertical {:+.3}, lateral {:+.3} m/s² on the residuals met ({})",
+            margin.vertical_mps2,
+            margin.lateral_mps2,
+            if margin.predicts_landing {
+                "predicts a landing"
+            } else {
+                "predicts no landing"
+            }
+        );
+    }
     let mission = &summary.mission;
+    if let (Some(height), Some(reason)) = (mission.commit_height_m, mission.commit_reason) {
+        let waited_s = match (mission.commit_wait_started_s, mission.final_descent_s) {
+            (Some(from), Some(to)) => to - from,
+            _ => 0.0,
+        };
+        let reason = match reason {
+            deckland_flight::CommitReason::Calm => "the deck predicted calm",
+            deckland_flight::CommitReason::Timeout => "the wait timed out",
+            deckland_flight::CommitReason::NoPrediction => "no deck prediction yet",
+            deckland_flight::CommitReason::Immediate => "no calm window asked for",
+        };
+        let _ = writeln!(
+            text,
+            "  law at sea        committed at {height:.2} m after {waited_s:.1} s waiting: {reason}"
+        );
+    }
     if let Some(t) = mission.landing_started_s {
         let _ = writeln!(text, "  landing started   at t = {t:.2} s, after the hover");
     }

@@ -147,11 +147,6 @@ impl AtSea {
         }
     }
 
-    /// The desired flow the last tick flew (1/s), once the law has run.
-    pub(crate) fn w_d_per_s(&self) -> Option<f64> {
-        self.w_d_per_s
-    }
-
     /// The deck's vertical motion now, if estimated.
     pub(crate) fn deck_now(&self, now_ns: Nanos) -> Option<DeckVertical> {
         self.deck.vertical_at(now_ns)

@@ -396,11 +396,13 @@ impl FlightStack {
                 Some(sea) => {
                     // The law at sea arms the detector only in the final descent (a gust while
                     // waiting over the deck is no touchdown), with its threshold at half the
-                    // law's push into the deck.
+                    // law's push into the deck once the deck stops the descent.
                     if matches!(sea.descent, Descent::Final { .. }) {
                         detector.on_height(cut_height);
                     }
-                    let push = self.config.gains.k3_mps * sea.w_d_per_s().unwrap_or(0.0);
+                    // The push of the final descent's flow, not of this tick's: at its start the
+                    // ramped flow is still near zero.
+                    let push = self.config.gains.k3_mps * sea.law.commit.final_w_d_per_s;
                     detector.set_residual_floor(0.5 * push);
                 }
             }

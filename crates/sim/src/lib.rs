@@ -22,6 +22,7 @@ mod air;
 pub mod camera;
 pub mod campaign;
 mod contact;
+mod margin;
 mod outcome;
 mod records;
 mod rng;
@@ -37,6 +38,7 @@ mod world;
 pub use contact::{
     ContactReport, SETTLE_S, SETTLE_TIMEOUT_S, SETTLED_RATE_RADPS, SETTLED_SPEED_MPS, TIP_OVER_DEG,
 };
+pub use margin::RunMargin;
 pub use outcome::{LandingOutcome, RunResult, SimError, TouchdownReport};
 pub use records::{EstimateRecord, TelemetryRecord, write_estimates_csv, write_trajectory_csv};
 pub use rng::{RngStream, stream_rng};

@@ -130,6 +130,8 @@ pub struct RunResult {
     pub pipeline_times: PipelineTimes,
     /// The law at sea's estimates beside the truth, one per tick (empty for the paper's law).
     pub estimates: Vec<crate::records::EstimateRecord>,
+    /// The run's margin: the theorem's condition on what the run's residuals were.
+    pub margin: Option<crate::margin::RunMargin>,
 }
 
 impl RunResult {

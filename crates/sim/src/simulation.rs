@@ -34,6 +34,7 @@ use deckland_vision::perception::PerceptionConfig;
 
 use crate::camera::scenario_renderer;
 use crate::contact::{ContactMonitor, SETTLE_TIMEOUT_S};
+use crate::margin::{MARGIN_MIN_HEIGHT_M, MarginSample, RunMargin};
 use crate::outcome::{LandingOutcome, RunResult, SimError, TouchdownReport};
 use crate::records::{EstimateRecord, TelemetryRecord};
 use crate::rng::{RngStream, stream_rng};
@@ -146,8 +147,12 @@ pub struct Simulation {
     tick: u64,
     time_ns: u64,
     previous_body: RigidBodyState,
-    /// The vehicle's true acceleration over the last physics step (world NED, m/s²).
+    /// The vehicle's true acceleration over the last physics step (world NED, m/s²), from its
+    /// velocity at the step before.
     true_acceleration_in_world_mps2: Vector3<f64>,
+    previous_velocity_in_world_mps: Vector3<f64>,
+    /// What the margin of the run counts, at each landing tick (see [`RunMargin`]).
+    margin_samples: Vec<MarginSample>,
     /// The law at sea's estimates, one per tick.
     estimates: Vec<EstimateRecord>,
     records: Vec<TelemetryRecord>,
@@ -281,6 +286,8 @@ impl Simulation {
             time_ns: 0,
             previous_body: body,
             true_acceleration_in_world_mps2: Vector3::zeros(),
+            previous_velocity_in_world_mps: body.velocity_in_world_mps,
+            margin_samples: Vec::new(),
             estimates: Vec::new(),
             records: Vec::with_capacity(
                 (scenario.duration_s * scenario.rates.control_hz as f64) as usize + 2,
@@ -366,6 +373,12 @@ impl Simulation {
         }
         self.time_ns = self.tick * self.step_ns;
         let time_ns = self.time_ns;
+        let velocity = self.world.body().velocity_in_world_mps;
+        if self.tick > 0 {
+            self.true_acceleration_in_world_mps2 =
+                (velocity - self.previous_velocity_in_world_mps) * (1e9 / self.step_ns as f64);
+        }
+        self.previous_velocity_in_world_mps = velocity;
         if let Some(imu) = self.imu.as_mut() {
             let state = *self.world.body();
             if self.tick > 0 {
@@ -377,7 +390,6 @@ impl Simulation {
                         + state.angular_velocity_in_body_radps);
                 let acceleration =
                     (state.velocity_in_world_mps - previous.velocity_in_world_mps) / step_s;
-                self.true_acceleration_in_world_mps2 = acceleration;
                 let mid_attitude = previous
                     .world_from_body
                     .try_slerp(&state.world_from_body, 0.5, 1e-12)
@@ -478,6 +490,7 @@ impl Simulation {
             events: *self.stack.events(),
             pipeline_times,
             estimates: self.estimates,
+            margin: RunMargin::of_samples(&self.scenario, &self.margin_samples),
         }
     }
 
@@ -567,6 +580,53 @@ impl Simulation {
         if let Some(descent) = self.stack.descent() {
             self.push_estimate(truth, descent.name());
         }
+        if phase == Phase::Land && !motors_cut && truth.height_m() > MARGIN_MIN_HEIGHT_M {
+            self.push_margin_sample(truth, measured, true_features);
+        }
+    }
+
+    /// The residual the law leaves to its gains at this tick: the true external acceleration
+    /// and deck acceleration less what the stack estimates of them, and the flow's error.
+    fn push_margin_sample(
+        &mut self,
+        truth: &TruthSnapshot,
+        measured: &deckland_ibvs::VisualMeasurement,
+        true_features: &deckland_ibvs::VisualMeasurement,
+    ) {
+        let now_ns = truth.time_ns;
+        let thrust_n = self.world.wrench().thrust_n;
+        let thrust_acceleration = truth.body.world_from_body.transform_vector(&Vector3::new(
+            0.0,
+            0.0,
+            -thrust_n / self.scenario.vehicle.mass_kg,
+        ));
+        let external = self.true_acceleration_in_world_mps2
+            - thrust_acceleration
+            - GRAVITY_MPS2 * Vector3::z();
+        let mut residual = external - truth.deck.acceleration_in_world_mps2;
+        if let Some(disturbance) = self.stack.estimated_disturbance_in_world_mps2() {
+            residual -= disturbance;
+        }
+        if let (deckland_flight::Law::Sea(sea), Some(deck)) =
+            (self.scenario.law, self.stack.estimated_deck(now_ns))
+            && sea.deck_feedforward
+        {
+            residual.z += deck.acceleration_down_mps2;
+        }
+        let normal = truth.deck.world_from_deck.transform_vector(&Vector3::z());
+        let along = normal.dot(&residual);
+        let flow_error = (measured.flow_w_per_s - true_features.flow_w_per_s)
+            .dot(&measured.deck_normal_in_body.into_inner());
+        self.margin_samples.push(MarginSample {
+            time_s: now_ns as f64 / 1e9,
+            vertical_residual_mps2: along,
+            lateral_residual_in_world_mps2: residual - normal * along,
+            flow_error_per_s: if flow_error.is_finite() {
+                flow_error.abs()
+            } else {
+                0.0
+            },
+        });
     }
 
     fn push_estimate(&mut self, truth: &TruthSnapshot, descent: &'static str) {

@@ -59,6 +59,8 @@ pub struct RunSummary {
     pub law: &'static str,
     /// How well the law at sea's estimators did (runs that fly it).
     pub estimators: Option<EstimatorErrors>,
+    /// The theorem's condition on the residuals the run met (`crate::RunMargin`).
+    pub margin: Option<crate::RunMargin>,
     /// Phase changes and target losses.
     pub mission: MissionEvents,
     /// Errors of the measured features against the truth (sources other than `ideal`).
@@ -177,6 +179,7 @@ impl RunSummary {
             measurement: scenario.measurement.name(),
             law: scenario.law.name(),
             estimators: EstimatorErrors::of_run(result),
+            margin: result.margin,
             mission: result.events,
             feature_errors: match scenario.measurement {
                 crate::MeasurementSpec::Ideal { .. } => None,

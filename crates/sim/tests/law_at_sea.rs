@@ -100,5 +100,9 @@ fn at_sea_state_4_in_wind_the_law_at_sea_lands_on_ideal_features_and_the_paper_l
     );
     let paper =
         run(&Scenario::from_toml(toml, "patrol-ss4", &overrides("paper")).unwrap()).unwrap();
-    assert!(!(paper.landed() && paper.within_limits), "{:?}", paper.outcome);
+    assert!(
+        !(paper.landed() && paper.within_limits),
+        "{:?}",
+        paper.outcome
+    );
 }
