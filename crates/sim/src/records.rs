@@ -224,6 +224,11 @@ pub fn write_trajectory_csv<W: Write>(
     records: &[TelemetryRecord],
     writer: W,
 ) -> Result<(), csv::Error> {
+    write_csv(records, writer)
+}
+
+/// Any one-row-per-record table as CSV with a header row.
+fn write_csv<R: Serialize, W: Write>(records: &[R], writer: W) -> Result<(), csv::Error> {
     let mut csv = csv::Writer::from_writer(writer);
     for record in records {
         csv.serialize(record)?;
@@ -272,10 +277,5 @@ pub fn write_estimates_csv<W: Write>(
     records: &[EstimateRecord],
     writer: W,
 ) -> Result<(), csv::Error> {
-    let mut csv = csv::Writer::from_writer(writer);
-    for record in records {
-        csv.serialize(record)?;
-    }
-    csv.flush()?;
-    Ok(())
+    write_csv(records, writer)
 }

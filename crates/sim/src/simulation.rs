@@ -594,15 +594,7 @@ impl Simulation {
         true_features: &deckland_ibvs::VisualMeasurement,
     ) {
         let now_ns = truth.time_ns;
-        let thrust_n = self.world.wrench().thrust_n;
-        let thrust_acceleration = truth.body.world_from_body.transform_vector(&Vector3::new(
-            0.0,
-            0.0,
-            -thrust_n / self.scenario.vehicle.mass_kg,
-        ));
-        let external = self.true_acceleration_in_world_mps2
-            - thrust_acceleration
-            - GRAVITY_MPS2 * Vector3::z();
+        let external = self.true_external_acceleration_in_world_mps2(truth);
         let mut residual = external - truth.deck.acceleration_in_world_mps2;
         if let Some(disturbance) = self.stack.estimated_disturbance_in_world_mps2() {
             residual -= disturbance;
@@ -629,21 +621,25 @@ impl Simulation {
         });
     }
 
-    fn push_estimate(&mut self, truth: &TruthSnapshot, descent: &'static str) {
-        let now_ns = truth.time_ns;
-        let disturbance = self
-            .stack
-            .estimated_disturbance_in_world_mps2()
-            .unwrap_or_else(Vector3::zeros);
+    /// The true external acceleration over the last step (world NED, m/s²): the vehicle's
+    /// acceleration less the rotors' thrust and gravity (drag, wind, a disturbance force).
+    fn true_external_acceleration_in_world_mps2(&self, truth: &TruthSnapshot) -> Vector3<f64> {
         let thrust_n = self.world.wrench().thrust_n;
         let thrust_acceleration = truth.body.world_from_body.transform_vector(&Vector3::new(
             0.0,
             0.0,
             -thrust_n / self.scenario.vehicle.mass_kg,
         ));
-        let true_disturbance = self.true_acceleration_in_world_mps2
-            - thrust_acceleration
-            - GRAVITY_MPS2 * Vector3::z();
+        self.true_acceleration_in_world_mps2 - thrust_acceleration - GRAVITY_MPS2 * Vector3::z()
+    }
+
+    fn push_estimate(&mut self, truth: &TruthSnapshot, descent: &'static str) {
+        let now_ns = truth.time_ns;
+        let disturbance = self
+            .stack
+            .estimated_disturbance_in_world_mps2()
+            .unwrap_or_else(Vector3::zeros);
+        let true_disturbance = self.true_external_acceleration_in_world_mps2(truth);
         let deck = self.stack.estimated_deck(now_ns);
         let nan = f64::NAN;
         self.estimates.push(EstimateRecord {
