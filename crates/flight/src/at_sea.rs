@@ -16,6 +16,7 @@ use crate::command::VehicleEstimate;
 use crate::config::SeaLaw;
 use crate::deck::{DeckMotionEstimator, DeckVertical};
 use crate::disturbance::DisturbanceObserver;
+use crate::mission::MissionEvents;
 
 /// Where the landing's descent stands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,8 +173,8 @@ impl AtSea {
         mission_commit_height_m.max(self.law.commit.heave_factor * heave)
     }
 
-    /// Advances the descent at `now_ns` with the measured height, and returns the desired flow
-    /// for this tick and, when the final descent begins now, why.
+    /// Advances the descent at `now_ns` with the measured height, records the wait's and the
+    /// final descent's start in `events`, and returns the desired flow for this tick.
     pub(crate) fn desired_flow(
         &mut self,
         now_ns: Nanos,
@@ -181,13 +182,16 @@ impl AtSea {
         commit_height_m: f64,
         approach_w_d_per_s: f64,
         control_hz: u64,
-    ) -> (f64, Option<CommitReason>) {
+        events: &mut MissionEvents,
+    ) -> f64 {
         let commit = self.law.commit;
         let mut reason = None;
         match self.descent {
             Descent::Approach if height_m.is_some_and(|d| d <= commit_height_m) => {
+                events.commit_height_m = Some(commit_height_m);
                 if commit.calm_window {
                     self.descent = Descent::Waiting { since_ns: now_ns };
+                    events.commit_wait_started_s = Some(seconds(now_ns));
                 } else {
                     self.descent = Descent::Final { since_ns: now_ns };
                     reason = Some(CommitReason::Immediate);
@@ -219,7 +223,11 @@ impl AtSea {
             f64::INFINITY
         };
         *current += (target - *current).clamp(-max_step, max_step);
-        (*current, reason)
+        if let Some(reason) = reason {
+            events.final_descent_s = Some(seconds(now_ns));
+            events.commit_reason = Some(reason);
+        }
+        *current
     }
 }
 
@@ -268,19 +276,23 @@ mod tests {
         let mut sea = AtSea::new(law);
         let hz = 100;
         // Above the commit height: the approach's flow.
-        let (w, reason) = sea.desired_flow(0, Some(3.0), 1.5, 0.1, hz);
-        assert_eq!((w, reason), (0.1, None));
+        let mut events = MissionEvents::default();
+        let w = sea.desired_flow(0, Some(3.0), 1.5, 0.1, hz, &mut events);
+        assert_eq!((w, events.commit_reason), (0.1, None));
         // At it: waiting, the flow slews to zero (0.6/s per second at most).
-        let (w, _) = sea.desired_flow(10_000_000, Some(1.4), 1.5, 0.1, hz);
+        let w = sea.desired_flow(10_000_000, Some(1.4), 1.5, 0.1, hz, &mut events);
         assert!(matches!(sea.descent, Descent::Waiting { .. }));
+        assert_eq!(events.commit_wait_started_s, Some(0.01));
+        assert_eq!(events.commit_height_m, Some(1.5));
         assert!((w - (0.1 - 0.006)).abs() < 1e-12, "{w}");
         // No deck model: nothing predicts, so it commits at once with that reason.
-        let (_, reason) = sea.desired_flow(20_000_000, Some(1.4), 1.5, 0.1, hz);
-        assert_eq!(reason, Some(CommitReason::NoPrediction));
+        sea.desired_flow(20_000_000, Some(1.4), 1.5, 0.1, hz, &mut events);
+        assert_eq!(events.commit_reason, Some(CommitReason::NoPrediction));
+        assert_eq!(events.final_descent_s, Some(0.02));
         assert!(matches!(sea.descent, Descent::Final { .. }));
         let mut w = 0.0;
         for k in 3..200u64 {
-            w = sea.desired_flow(k * 10_000_000, Some(1.0), 1.5, 0.1, hz).0;
+            w = sea.desired_flow(k * 10_000_000, Some(1.0), 1.5, 0.1, hz, &mut events);
         }
         assert!((w - 0.6).abs() < 1e-12, "{w}");
     }

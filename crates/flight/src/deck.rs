@@ -289,11 +289,15 @@ impl DeckMotionEstimator {
         if !self.predicts() {
             return None;
         }
-        let last = self.ar_last_ns?;
+        let ahead_s = seconds(time_ns.saturating_sub(self.ar_last_ns?));
+        let steps = (ahead_s / self.config.ar_interval_s).floor() as usize;
+        Some(self.vertical_on(&self.ar_forecast(steps + 2), ahead_s))
+    }
+
+    /// The deck's motion `ahead_s` after the AR model's newest sample, on its forecast `series`
+    /// (which must reach two intervals beyond).
+    fn vertical_on(&self, series: &[f64], ahead_s: f64) -> DeckVertical {
         let h = self.config.ar_interval_s;
-        let ahead_s = seconds(time_ns.saturating_sub(last));
-        let steps = (ahead_s / h).floor() as usize;
-        let series = self.ar_forecast(steps + 2);
         // series[k] is the depth k intervals after the newest sample (series[0] is that
         // sample); interpolate within the interval.
         let at = |k: f64| {
@@ -306,11 +310,11 @@ impl DeckMotionEstimator {
         let before = at((k - 1.0).max(0.0));
         let after = at(k + 1.0);
         let span = if k >= 1.0 { 2.0 * h } else { (1.0 + k) * h };
-        Some(DeckVertical {
+        DeckVertical {
             down_m: down + self.mean_down_m,
             velocity_down_mps: (after - before) / span,
             acceleration_down_mps2: (after - 2.0 * down + before) / (h * h),
-        })
+        }
     }
 
     /// The newest sample and `steps` more, iterated on the AR model (about the mean).
@@ -334,16 +338,16 @@ impl DeckMotionEstimator {
         if !self.predicts() {
             return None;
         }
+        let last = self.ar_last_ns?;
         let step_ns = (self.config.ar_interval_s * 1e9) as Nanos;
         let steps = (horizon_s / self.config.ar_interval_s).ceil() as u64;
-        let mut max = 0.0f64;
-        for k in 0..=steps {
-            let at_ns = from_ns + k * step_ns;
-            let predicted = if k == 0 {
-                self.vertical_at(at_ns)?
-            } else {
-                self.predicted_vertical_at(at_ns)?
-            };
+        // One forecast for the whole horizon, from the newest sample to two intervals past it.
+        let ahead_s = |k: u64| seconds((from_ns + k * step_ns).saturating_sub(last));
+        let reach = (ahead_s(steps) / self.config.ar_interval_s).floor() as usize;
+        let series = self.ar_forecast(reach + 2);
+        let mut max = self.vertical_at(from_ns)?.velocity_down_mps.abs();
+        for k in 1..=steps {
+            let predicted = self.vertical_on(&series, ahead_s(k));
             max = max.max(predicted.velocity_down_mps.abs());
         }
         Some(max)

@@ -438,25 +438,14 @@ impl FlightStack {
                         Vector3::zeros(),
                     ),
                     Some(sea) => {
-                        let (w_d, reason) = sea.desired_flow(
+                        let w_d = sea.desired_flow(
                             now_ns,
                             m.height_m,
                             commit_height_m,
                             self.config.gains.w_d_per_s,
                             self.config.control_hz,
+                            &mut self.events,
                         );
-                        match sea.descent {
-                            Descent::Waiting { since_ns } if since_ns == now_ns => {
-                                self.events.commit_wait_started_s = Some(seconds(now_ns));
-                                self.events.commit_height_m = Some(commit_height_m);
-                            }
-                            _ => {}
-                        }
-                        if let Some(reason) = reason {
-                            self.events.final_descent_s = Some(seconds(now_ns));
-                            self.events.commit_reason = Some(reason);
-                            self.events.commit_height_m.get_or_insert(commit_height_m);
-                        }
                         let mu = r.inverse_transform_vector(&sea.estimated_mu_in_world(now_ns));
                         (
                             self.controller.command(&m, w_d, &mu),

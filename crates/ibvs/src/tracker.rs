@@ -443,6 +443,23 @@ mod tests {
     }
 
     #[test]
+    fn over_a_deck_that_accelerates_with_the_vehicle_the_flow_takes_no_acceleration() {
+        // The deck accelerates as the vehicle does: relative to it the vehicle coasts, so the
+        // flow carried over the deck is the one carried without the accelerometer.
+        let start = Flight::features(0.0);
+        let samples = Flight::samples(0.0, 0.5);
+        let to_ns = 500_000_000;
+        let coasting = start.propagated(&samples, to_ns, false).measurement();
+        let over_deck = start
+            .propagated_over_deck(&samples, to_ns, true, &Flight::A)
+            .measurement();
+        let still_deck = start.propagated(&samples, to_ns, true).measurement();
+        let error = relative_error(over_deck.flow_w_per_s, coasting.flow_w_per_s);
+        assert!(error < 1e-4, "{error}");
+        assert!(relative_error(still_deck.flow_w_per_s, coasting.flow_w_per_s) > 100.0 * error);
+    }
+
+    #[test]
     fn propagation_follows_the_exact_features_of_an_accelerating_turning_flight() {
         let start = Flight::features(0.0);
         let samples = Flight::samples(0.0, 2.0);
