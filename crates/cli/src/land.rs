@@ -421,7 +421,9 @@ fn print_summary(
         let reason = match reason {
             deckland_flight::CommitReason::Calm => "the deck predicted calm",
             deckland_flight::CommitReason::Timeout => "the wait timed out",
-            deckland_flight::CommitReason::NoPrediction => "no deck prediction yet",
+            deckland_flight::CommitReason::NoPrediction => {
+                "the wait timed out, the deck unpredicted"
+            }
             deckland_flight::CommitReason::Immediate => "no calm window asked for",
         };
         let _ = writeln!(

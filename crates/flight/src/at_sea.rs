@@ -55,7 +55,7 @@ pub enum CommitReason {
     Calm,
     /// The wait timed out.
     Timeout,
-    /// The deck's motion could not be predicted (too little history).
+    /// The wait timed out with the deck's motion unpredicted (too little history).
     NoPrediction,
     /// The calm window is off: the final descent starts at the commit height.
     Immediate,
@@ -199,9 +199,12 @@ impl AtSea {
             }
             Descent::Waiting { since_ns } => {
                 let waited_s = seconds(now_ns - since_ns);
+                // Without a prediction (too little history yet, or the height unmeasured for
+                // a while) the wait goes on to its timeout.
                 reason = match self.deck.max_predicted_speed_mps(now_ns, commit.horizon_s) {
+                    None if waited_s >= commit.timeout_s => Some(CommitReason::NoPrediction),
                     _ if waited_s >= commit.timeout_s => Some(CommitReason::Timeout),
-                    None => Some(CommitReason::NoPrediction),
+                    None => None,
                     Some(v) if v <= commit.calm_deck_speed_mps => Some(CommitReason::Calm),
                     Some(_) => None,
                 };
@@ -285,13 +288,16 @@ mod tests {
         assert_eq!(events.commit_wait_started_s, Some(0.01));
         assert_eq!(events.commit_height_m, Some(1.5));
         assert!((w - (0.1 - 0.006)).abs() < 1e-12, "{w}");
-        // No deck model: nothing predicts, so it commits at once with that reason.
-        sea.desired_flow(20_000_000, Some(1.4), 1.5, 0.1, hz, &mut events);
+        // No deck model: nothing predicts, so it waits out its 2 s timeout, then commits
+        // with that reason.
+        sea.desired_flow(1_000_000_000, Some(1.4), 1.5, 0.1, hz, &mut events);
+        assert_eq!(events.commit_reason, None);
+        sea.desired_flow(2_010_000_000, Some(1.4), 1.5, 0.1, hz, &mut events);
         assert_eq!(events.commit_reason, Some(CommitReason::NoPrediction));
-        assert_eq!(events.final_descent_s, Some(0.02));
+        assert_eq!(events.final_descent_s, Some(2.01));
         assert!(matches!(sea.descent, Descent::Final { .. }));
         let mut w = 0.0;
-        for k in 3..200u64 {
+        for k in 202..400u64 {
             w = sea.desired_flow(k * 10_000_000, Some(1.0), 1.5, 0.1, hz, &mut events);
         }
         assert!((w - 0.6).abs() < 1e-12, "{w}");

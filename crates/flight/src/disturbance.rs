@@ -46,9 +46,11 @@ pub struct DisturbanceObserverConfig {
 impl Default for DisturbanceObserverConfig {
     fn default() -> Self {
         Self {
-            // Half a second: five times the autopilot's lag (the lag model's error averages
-            // out), and a gust of the Dryden model's few-second scale is still followed.
-            time_constant_s: 0.5,
+            // A quarter second: three times the autopilot's lag (the lag model's error averages
+            // out), fast enough to follow the gusts of 13 m/s of relative wind. Chosen on the
+            // sea-state-4-ideal campaign: 0.25 s landed 99.0 % (lateral error p95 0.097 m)
+            // where 0.5 s landed 98.9 % (0.140 m).
+            time_constant_s: 0.25,
             // The simulated PX4's attitude loop with rotor lag settles a tilt step in about
             // 0.2 s: a first-order lag of a tenth of that is its centre of mass.
             autopilot_lag_s: 0.08,
@@ -198,17 +200,26 @@ mod tests {
     fn a_steady_force_is_learnt_in_a_few_time_constants_whatever_is_commanded() {
         let mut observer = DisturbanceObserver::new(DisturbanceObserverConfig::default());
         let force = Vector3::new(2.0, -1.0, -1.3);
-        let mut realised = Vector3::zeros();
-        // A command that swings by 1 m/s² at 1 Hz: the lag model takes it out.
+        // A command that swings by 1 m/s² at 1 Hz: the lag model takes it out. The vehicle
+        // starts flying it, as the lag model assumes of its first command.
         let command = |t: f64| Vector3::new((std::f64::consts::TAU * t).sin(), 0.0, 0.2);
-        run(&mut observer, 1, 500, command, |_| force, &mut realised);
+        let mut realised = command(0.0);
+        let tau_ms = (observer.config.time_constant_s * 1e3).round() as u64;
+        run(&mut observer, 1, tau_ms, command, |_| force, &mut realised);
         let after_one_tau = observer.estimate_in_world_mps2();
         assert_relative_eq!(
             after_one_tau,
             force * (1.0 - (-1.0f64).exp()),
             epsilon = 0.02
         );
-        run(&mut observer, 500, 4500, command, |_| force, &mut realised);
+        run(
+            &mut observer,
+            tau_ms,
+            10 * tau_ms,
+            command,
+            |_| force,
+            &mut realised,
+        );
         assert_relative_eq!(observer.estimate_in_world_mps2(), force, epsilon = 1e-3);
     }
 
@@ -217,7 +228,7 @@ mod tests {
         let config = DisturbanceObserverConfig::default();
         let mut observer = DisturbanceObserver::new(config);
         let mut realised = Vector3::zeros();
-        // A ramp of 0.4 m/s³: the first-order filter lags it by τ·0.4 = 0.2 m/s².
+        // A ramp of 0.4 m/s³: the first-order filter lags it by τ·0.4.
         let ramp = |t: f64| Vector3::new(0.4 * t, 0.0, 0.0);
         run(
             &mut observer,

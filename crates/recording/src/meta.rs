@@ -60,6 +60,9 @@ struct RawPerception {
     /// `"attitude"` (the default, left out) or `"image"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     deck_normal: Option<String>,
+    /// The radius of the deck the flow's points come from (m); left out for the annulus.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    deck_flow_radius_m: Option<f64>,
 }
 
 impl RecordingMeta {
@@ -88,6 +91,7 @@ impl RecordingMeta {
                     DeckNormalSource::Attitude => None,
                     DeckNormalSource::Image { .. } => Some("image".to_string()),
                 },
+                deck_flow_radius_m: s.deck_flow_radius_m,
             }),
         };
         let header = "# A deckland recording (format 1): frames, IMU, calibration and mount.\n";
@@ -148,6 +152,15 @@ impl RecordingMeta {
                                 format!("perception.deck_normal {other:?}: expected \"attitude\" or \"image\""),
                             ));
                         }
+                    },
+                    deck_flow_radius_m: match p.deck_flow_radius_m {
+                        Some(r) if !(r.is_finite() && r > 0.0) => {
+                            return Err(RecordingError::file(
+                                path,
+                                format!("perception.deck_flow_radius_m {r}: must be a positive number of metres"),
+                            ));
+                        }
+                        radius => radius,
                     },
                 })
             })

@@ -50,6 +50,7 @@ fn meta() -> RecordingMeta {
             predict_tracks: false,
             square_side_m: 0.7,
             deck_normal: DeckNormalSource::IMAGE,
+            deck_flow_radius_m: Some(2.7),
         }),
     }
 }

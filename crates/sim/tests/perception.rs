@@ -115,6 +115,7 @@ fn lucas_kanade_tracks_rendered_deck_points_to_hundredths_of_a_pixel() {
         &SelectionParams::default(),
         &grid,
         &eta,
+        None,
         &pyramid_before,
         &mut points,
         &mut scratch,

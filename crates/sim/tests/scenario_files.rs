@@ -187,6 +187,25 @@ fn other_bad_values_name_their_keys() {
         ("name = \"x\"\n", &["deck.motion=tsunami"], "`deck.motion`"),
         (
             "name = \"x\"\n",
+            &["controller.law=\"pid\""],
+            "`controller.law`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["controller.final_w_d_per_s=0"],
+            "`controller.final_w_d_per_s`",
+        ),
+        (
+            "name = \"x\"\n",
+            &[
+                "measurement.source=\"camera\"",
+                "measurement.estimator=\"annulus\"",
+                "measurement.flow_region=\"deck\"",
+            ],
+            "`measurement.flow_region`",
+        ),
+        (
+            "name = \"x\"\n",
             &["rates.physics_hz=3000"],
             "`rates.physics_hz`",
         ),

@@ -8,6 +8,11 @@
 //! square cells sized so that the annulus holds about the requested number of cells; each cell
 //! offers its strongest node (the smallest eigenvalue of the gradient structure tensor over a
 //! 3 × 3 window of pyramid level 1), and the strongest `count` offers are kept. One point per cell spreads the points over the annulus.
+//!
+//! At sea the annulus is mostly water, and the sea does not move with the deck: its flow is
+//! not the deck's. Given a [`DeckRegion`] (the deck plane around the detected target, from the
+//! previous frame's `q`, height and η), the nodes are those whose rays meet the deck plane
+//! within the region's radius of the target instead: points on the deck only.
 
 use nalgebra::{Point2, Vector3};
 
@@ -46,6 +51,33 @@ impl Default for SelectionParams {
             min_strength: 0.5,
             border_px: 12.0,
         }
+    }
+}
+
+/// The part of the deck plane to take flow points from: a disc of `radius_m` around the
+/// target's centre (body frame, as a frame measured them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeckRegion {
+    /// The target's centre relative to the vehicle, `d·q` (m, body).
+    pub centre_in_body_m: Vector3<f64>,
+    /// The deck plane's normal η (body, toward the deck, unit).
+    pub normal_in_body: Vector3<f64>,
+    /// The height above the deck plane (m).
+    pub height_m: f64,
+    /// The disc's radius in the plane (m).
+    pub radius_m: f64,
+}
+
+impl DeckRegion {
+    /// Whether the unit ray `ray` (body) meets the deck plane inside the disc.
+    pub fn contains(&self, ray: &Vector3<f64>) -> bool {
+        let along = ray.dot(&self.normal_in_body);
+        // Rays nearly parallel to the deck meet it far away, if at all.
+        if along < 0.05 {
+            return false;
+        }
+        let on_plane = ray * (self.height_m / along);
+        (on_plane - self.centre_in_body_m).norm_squared() <= self.radius_m * self.radius_m
     }
 }
 
@@ -192,11 +224,13 @@ fn corner_strength(rows: &[TensorRow; 3], u: usize) -> f32 {
 }
 
 /// Selects up to `params.count` points (level-0 pixels) of the frame whose pyramid is
-/// `pyramid` (at least two levels), inside the annulus around `eta_in_body`, into `out`.
+/// `pyramid` (at least two levels), inside the annulus around `eta_in_body`, into `out`; or,
+/// given a `deck` region, inside it.
 pub fn select_points(
     params: &SelectionParams,
     grid: &AnnulusGrid,
     eta_in_body: &Vector3<f64>,
+    deck: Option<&DeckRegion>,
     pyramid: &Pyramid,
     out: &mut Vec<Point2<f32>>,
     scratch: &mut SelectionScratch,
@@ -211,9 +245,12 @@ pub fn select_points(
     scratch
         .in_annulus
         .extend(grid.rays_in_body.iter().map(|ray| {
-            ray.is_some_and(|r| {
-                let c = r.dot(&eta);
-                c >= cos_outer && c <= cos_inner
+            ray.is_some_and(|r| match deck {
+                Some(region) => region.contains(&r),
+                None => {
+                    let c = r.dot(&eta);
+                    c >= cos_outer && c <= cos_inner
+                }
             })
         }));
     let inside = scratch.in_annulus.iter().filter(|&&a| a).count();
@@ -309,4 +346,29 @@ pub fn select_points(
             })
             .take(params.count),
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_deck_region_holds_the_rays_that_meet_the_deck_near_the_target() {
+        // 4 m over a level deck (η = body z), the target 1 m ahead; a 2.7 m disc around it.
+        let region = DeckRegion {
+            centre_in_body_m: Vector3::new(1.0, 0.0, 4.0),
+            normal_in_body: Vector3::z(),
+            height_m: 4.0,
+            radius_m: 2.7,
+        };
+        let toward = |x: f64, y: f64| Vector3::new(x, y, 4.0).normalize();
+        assert!(region.contains(&toward(1.0, 0.0)));
+        // 2.6 m from the target along the deck: inside; 2.8 m: outside (the sea beyond).
+        assert!(region.contains(&toward(1.0, 2.6)));
+        assert!(!region.contains(&toward(1.0, 2.8)));
+        assert!(!region.contains(&toward(-1.8, 0.0)));
+        // Rays up, or grazing the deck, never meet it near the target.
+        assert!(!region.contains(&Vector3::new(0.0, 0.0, -1.0)));
+        assert!(!region.contains(&Vector3::new(1.0, 0.0, 0.01).normalize()));
+    }
 }

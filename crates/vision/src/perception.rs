@@ -12,7 +12,7 @@ use nalgebra::{Point2, UnitQuaternion, Vector3};
 use crate::camera::{CameraModel, CameraMount};
 use crate::centroid::{SquarePlane, centroid_feature, deck_normal_from_square, height_from_square};
 use crate::error::VisionError;
-use crate::features::{AnnulusGrid, SelectionParams, SelectionScratch, select_points};
+use crate::features::{AnnulusGrid, DeckRegion, SelectionParams, SelectionScratch, select_points};
 use crate::flow::{BearingPair, FlowContext, FlowEstimator, FlowScratch, estimate_w};
 use crate::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
 use crate::landmarks::{LandmarkConfig, LandmarkScratch, LensMap, detect_red_square_through};
@@ -42,6 +42,11 @@ pub struct PerceptionConfig {
     pub predict_tracks: bool,
     /// Where η, the deck plane's normal, comes from.
     pub deck_normal: DeckNormalSource,
+    /// Take the flow's points from the deck within this radius (m) of the target, once a
+    /// frame has measured `q` and the height, instead of from the annulus (`None`: always the
+    /// annulus, the paper's). Only with the least-squares estimator: the annulus integral
+    /// needs the annulus.
+    pub deck_flow_radius_m: Option<f64>,
 }
 
 /// Where η, the deck plane's normal in body axes, comes from.
@@ -149,6 +154,9 @@ pub struct PerceptionSettings {
     pub square_side_m: f64,
     /// Where η comes from.
     pub deck_normal: DeckNormalSource,
+    /// Flow points from the deck within this radius of the target (m), as
+    /// [`PerceptionConfig::deck_flow_radius_m`].
+    pub deck_flow_radius_m: Option<f64>,
 }
 
 impl Default for PerceptionSettings {
@@ -163,6 +171,7 @@ impl Default for PerceptionSettings {
             predict_tracks: c.predict_tracks,
             square_side_m: c.square_side_m,
             deck_normal: c.deck_normal,
+            deck_flow_radius_m: c.deck_flow_radius_m,
         }
     }
 }
@@ -175,6 +184,7 @@ impl PerceptionSettings {
             square_side_m: self.square_side_m,
             predict_tracks: self.predict_tracks,
             deck_normal: self.deck_normal,
+            deck_flow_radius_m: self.deck_flow_radius_m,
             ..PerceptionConfig::default()
         }
         .with_estimator(self.estimator);
@@ -200,6 +210,7 @@ impl Default for PerceptionConfig {
             square_side_m: 1.0,
             predict_tracks: true,
             deck_normal: DeckNormalSource::Attitude,
+            deck_flow_radius_m: None,
         }
     }
 }
@@ -282,6 +293,8 @@ struct PreviousFrame {
     eta_in_body: Vector3<f64>,
     /// `W` measured at that frame (its body axes), if any.
     flow_w_in_body_per_s: Option<Vector3<f64>>,
+    /// The deck around the target as that frame saw it, when asked for and measured.
+    deck_region: Option<DeckRegion>,
 }
 
 /// The pipeline with its buffers: one per camera stream.
@@ -429,6 +442,7 @@ impl Perception {
                         &config.selection,
                         grid,
                         &previous.eta_in_body,
+                        previous.deck_region.as_ref(),
                         before,
                         points,
                         selection_scratch,
@@ -564,10 +578,21 @@ impl Perception {
             }
         };
         self.current = 1 - self.current;
+        let least_squares = self.config.estimator == FlowEstimator::WeightedLeastSquares;
+        let deck_region = match (self.config.deck_flow_radius_m, q, height_m) {
+            (Some(radius_m), Ok(q), Ok(height_m)) if least_squares => Some(DeckRegion {
+                centre_in_body_m: q * height_m,
+                normal_in_body: eta,
+                height_m,
+                radius_m,
+            }),
+            _ => None,
+        };
         self.previous = Some(PreviousFrame {
             t_s,
             eta_in_body: eta,
             flow_w_in_body_per_s: w.ok(),
+            deck_region,
         });
         Ok(FrameMeasurement {
             t_s,

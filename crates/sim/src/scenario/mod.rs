@@ -276,6 +276,7 @@ fn validate(
         &raw.measurement,
         camera.rate_hz,
         target.square_side_m,
+        target.deck_size_m,
         origin,
     )?;
     // Ideal actuators set the attitude outright each outer-loop tick: the body has no rates for

@@ -17,6 +17,8 @@
 //! predict_tracks = true      # start each track where the gyro and the last W carry it (camera)
 //! deck_normal = "attitude"   # attitude | image: η from the attitude (a level deck) or fused
 //!                            # with the deck plane measured from the square's corners (camera)
+//! flow_region = "annulus"   # annulus | deck: the flow's points from the paper's annulus, or
+//!                            # from the deck around the detected target (camera, wls)
 //! compare_without_derotation = false  # also measure W without derotation, for the summary
 //! gps_hz = 10                # GPS fix rate (sensors)
 //! gps_position_noise_m = 0.05
@@ -61,6 +63,17 @@ enum RawDeckNormal {
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
+enum RawFlowRegion {
+    Annulus,
+    Deck,
+}
+
+/// The flow's points stay this far inside the deck's edge (m): a tracking window there would
+/// straddle the sea.
+const DECK_FLOW_EDGE_MARGIN_M: f64 = 0.3;
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
 enum RawEstimator {
     Wls,
     Annulus,
@@ -83,6 +96,7 @@ pub(crate) struct RawMeasurement {
     pyramid_levels: i64,
     predict_tracks: bool,
     deck_normal: RawDeckNormal,
+    flow_region: RawFlowRegion,
     compare_without_derotation: bool,
     gps_hz: i64,
     gps_position_noise_m: f64,
@@ -122,6 +136,7 @@ impl Default for RawMeasurement {
                 DeckNormalSource::Attitude => RawDeckNormal::Attitude,
                 DeckNormalSource::Image { .. } => RawDeckNormal::Image,
             },
+            flow_region: RawFlowRegion::Annulus,
             compare_without_derotation: false,
             gps_hz: 10,
             // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.
@@ -197,6 +212,7 @@ pub(crate) fn validate(
     m: &RawMeasurement,
     camera_rate_hz: f64,
     square_side_m: f64,
+    deck_size_m: nalgebra::Vector2<f64>,
     origin: &str,
 ) -> Result<MeasurementSpec, ScenarioError> {
     let centroid_noise_bound = check(
@@ -324,6 +340,15 @@ pub(crate) fn validate(
                     "a whole number of Hz (at least 1) when measurement.source = \"camera\"",
                 ));
             }
+            // The annulus integral needs the annulus: the deck's points go with least squares.
+            if m.flow_region == RawFlowRegion::Deck && m.estimator == RawEstimator::Annulus {
+                return Err(invalid(
+                    origin,
+                    "measurement.flow_region",
+                    "\"deck\"",
+                    "\"annulus\" with measurement.estimator = \"annulus\" (the deck's points need \"wls\")",
+                ));
+            }
             MeasurementSpec::Camera {
                 pipeline: CameraPipelineSpec {
                     camera_hz: camera_rate_hz as u64,
@@ -340,6 +365,13 @@ pub(crate) fn validate(
                         deck_normal: match m.deck_normal {
                             RawDeckNormal::Attitude => DeckNormalSource::Attitude,
                             RawDeckNormal::Image => DeckNormalSource::IMAGE,
+                        },
+                        deck_flow_radius_m: match m.flow_region {
+                            RawFlowRegion::Annulus => None,
+                            RawFlowRegion::Deck => Some(
+                                (0.5 * deck_size_m.min() - DECK_FLOW_EDGE_MARGIN_M)
+                                    .max(0.5 * square_side_m),
+                            ),
                         },
                     },
                     compare_without_derotation: m.compare_without_derotation,
