@@ -23,7 +23,15 @@
 //!
 //! The observer learns only while the stack itself commands the acceleration (the landing
 //! law): under the autopilot's own position loop the stack does not know `u`, and the estimate
-//! is held.
+//! is held. When the stack takes over, the lag model starts from what the attitude realises,
+//! `u_att`: the thrust along the body's −z axis, its size from the vertical balance.
+//!
+//! The estimate starts at the first IMU sample as `a − u_att`, assuming the vehicle is in
+//! steady flight when the stack starts (the autopilot has been flying it): it then leans by
+//! exactly the horizontal force it resists (13 m/s of relative wind: some 25°). Starting from
+//! zero instead, the hover's hold would level the vehicle and let that force push it a couple
+//! of metres back, out of the camera's view, before the filter caught up. The vertical part
+//! is not observable from the attitude and starts at zero.
 //!
 //! Frames: world NED. Pure: times are the IMU's nanoseconds.
 
@@ -98,16 +106,19 @@ pub struct DisturbanceObserver {
     lagged_command_in_world_mps2: Option<Vector3<f64>>,
     /// The newest IMU sample counted (ns).
     counted_ns: Option<Nanos>,
+    /// The estimate has been started from the attitude at the first sample.
+    started: bool,
 }
 
 impl DisturbanceObserver {
-    /// An observer that has learnt nothing (the estimate is zero).
+    /// An observer that has seen nothing (the estimate is zero until the first IMU sample).
     pub fn new(config: DisturbanceObserverConfig) -> Self {
         Self {
             config,
             estimate_in_world_mps2: Vector3::zeros(),
             lagged_command_in_world_mps2: None,
             counted_ns: None,
+            started: false,
         }
     }
 
@@ -134,26 +145,66 @@ impl DisturbanceObserver {
         let first = samples.partition_point(|s| self.counted_ns.is_some_and(|t| s.time_ns <= t));
         for sample in &samples[first..] {
             let previous = self.counted_ns.replace(sample.time_ns);
+            let Some(attitude) = attitude_at(sample.time_ns) else {
+                continue;
+            };
+            let measured = attitude.transform_vector(&sample.specific_force_in_body_mps2)
+                + Vector3::z() * GRAVITY_MPS2;
+            if !self.started {
+                // A vehicle in steady flight leans by exactly the force it resists.
+                self.estimate_in_world_mps2 =
+                    self.clamped(measured - self.realised_by_attitude(&attitude, &measured));
+                self.started = true;
+            }
             let Some(commanded) = commanded_in_world_mps2 else {
                 self.lagged_command_in_world_mps2 = None;
                 continue;
             };
-            let Some(attitude) = attitude_at(sample.time_ns) else {
-                continue;
-            };
             let dt_s = previous.map_or(0.0, |t| (sample.time_ns - t) as f64 * 1e-9);
-            let lagged = self.lagged_command_in_world_mps2.get_or_insert(*commanded);
+            let lagged = match &mut self.lagged_command_in_world_mps2 {
+                Some(lagged) => lagged,
+                // Taking over: the autopilot is still realising what its attitude says.
+                None => {
+                    let realised = self.realised_by_attitude(&attitude, &measured);
+                    self.lagged_command_in_world_mps2.insert(realised)
+                }
+            };
             *lagged += (commanded - *lagged) * fraction(dt_s, self.config.autopilot_lag_s);
-            let measured = attitude.transform_vector(&sample.specific_force_in_body_mps2)
-                + Vector3::z() * GRAVITY_MPS2;
             let residual = measured - *lagged;
-            self.estimate_in_world_mps2 += (residual - self.estimate_in_world_mps2)
-                * fraction(dt_s, self.config.time_constant_s);
-            let norm = self.estimate_in_world_mps2.norm();
-            if norm > self.config.max_mps2 {
-                self.estimate_in_world_mps2 *= self.config.max_mps2 / norm;
-            }
+            let filtered = self.estimate_in_world_mps2
+                + (residual - self.estimate_in_world_mps2)
+                    * fraction(dt_s, self.config.time_constant_s);
+            self.estimate_in_world_mps2 = self.clamped(filtered);
         }
+    }
+}
+
+impl DisturbanceObserver {
+    /// `estimate` with its norm clamped to the largest estimate.
+    fn clamped(&self, estimate: Vector3<f64>) -> Vector3<f64> {
+        let norm = estimate.norm();
+        if norm > self.config.max_mps2 {
+            estimate * (self.config.max_mps2 / norm)
+        } else {
+            estimate
+        }
+    }
+
+    /// The acceleration the thrust along the body's −z axis gives at `attitude` (plus gravity,
+    /// as a command counts it), its size from the vertical balance: the measured vertical
+    /// acceleration less gravity and the estimated vertical disturbance.
+    fn realised_by_attitude(
+        &self,
+        attitude: &UnitQuaternion<f64>,
+        measured_in_world_mps2: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let body_down_in_world = attitude.transform_vector(&Vector3::z());
+        // Within 84° of level; beyond, the vertical balance says nothing of the thrust.
+        let cos_tilt = body_down_in_world.z.max(0.1);
+        let thrust_down_mps2 = measured_in_world_mps2.z
+            - GRAVITY_MPS2
+            - self.estimate_in_world_mps2.z;
+        body_down_in_world * (thrust_down_mps2 / cos_tilt) + Vector3::z() * GRAVITY_MPS2
     }
 }
 
@@ -171,8 +222,17 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    /// A vehicle whose autopilot realises the command through the same first-order lag, under
-    /// a disturbance `disturbance(t)`: the observer's input at 1 kHz, level attitude.
+    /// The attitude that points the thrust for the kinematic acceleration `realised` (gravity
+    /// included): the body's z axis along `g e3 − realised`.
+    fn attitude_for(realised: &Vector3<f64>) -> UnitQuaternion<f64> {
+        let body_down = Vector3::z() * GRAVITY_MPS2 - realised;
+        UnitQuaternion::rotation_between(&Vector3::z(), &body_down)
+            .unwrap_or_else(UnitQuaternion::identity)
+    }
+
+    /// A vehicle whose autopilot realises the command through the same first-order lag, its
+    /// attitude turning the thrust to it, under a disturbance `disturbance(t)`: the observer's
+    /// input at 1 kHz.
     fn run(
         observer: &mut DisturbanceObserver,
         from_ms: u64,
@@ -186,41 +246,79 @@ mod tests {
             let t = ms as f64 * 1e-3;
             let u = command(t);
             *realised += (u - *realised) * fraction(1e-3, lag);
+            let attitude = attitude_for(realised);
             let acceleration = *realised + disturbance(t);
             let sample = InertialSample {
                 time_ns: ms * 1_000_000,
                 gyro_in_body_radps: Vector3::zeros(),
-                specific_force_in_body_mps2: acceleration - Vector3::z() * GRAVITY_MPS2,
+                specific_force_in_body_mps2: attitude
+                    .inverse_transform_vector(&(acceleration - Vector3::z() * GRAVITY_MPS2)),
             };
-            observer.update(&[sample], Some(&u), |_| Some(UnitQuaternion::identity()));
+            observer.update(&[sample], Some(&u), |_| Some(attitude));
         }
     }
 
     #[test]
-    fn a_steady_force_is_learnt_in_a_few_time_constants_whatever_is_commanded() {
+    fn a_force_that_sets_in_is_learnt_in_a_few_time_constants_whatever_is_commanded() {
         let mut observer = DisturbanceObserver::new(DisturbanceObserverConfig::default());
         let force = Vector3::new(2.0, -1.0, -1.3);
+        let sets_in_s = 0.5;
+        let disturbance = |t: f64| if t < sets_in_s { Vector3::zeros() } else { force };
         // A command that swings by 1 m/s² at 1 Hz: the lag model takes it out. The vehicle
-        // starts flying it, as the lag model assumes of its first command.
+        // starts flying it steadily, undisturbed.
         let command = |t: f64| Vector3::new((std::f64::consts::TAU * t).sin(), 0.0, 0.2);
         let mut realised = command(0.0);
+        let sets_in_ms = (sets_in_s * 1e3) as u64;
+        run(&mut observer, 1, sets_in_ms, command, disturbance, &mut realised);
+        assert_relative_eq!(observer.estimate_in_world_mps2(), Vector3::zeros(), epsilon = 1e-3);
         let tau_ms = (observer.config.time_constant_s * 1e3).round() as u64;
-        run(&mut observer, 1, tau_ms, command, |_| force, &mut realised);
-        let after_one_tau = observer.estimate_in_world_mps2();
+        run(
+            &mut observer,
+            sets_in_ms,
+            sets_in_ms + tau_ms,
+            command,
+            disturbance,
+            &mut realised,
+        );
         assert_relative_eq!(
-            after_one_tau,
+            observer.estimate_in_world_mps2(),
             force * (1.0 - (-1.0f64).exp()),
             epsilon = 0.02
         );
         run(
             &mut observer,
-            tau_ms,
-            10 * tau_ms,
+            sets_in_ms + tau_ms,
+            sets_in_ms + 10 * tau_ms,
             command,
-            |_| force,
+            disturbance,
             &mut realised,
         );
         assert_relative_eq!(observer.estimate_in_world_mps2(), force, epsilon = 1e-3);
+    }
+
+    #[test]
+    fn a_vehicle_in_steady_flight_starts_with_the_horizontal_force_it_leans_against() {
+        let mut observer = DisturbanceObserver::new(DisturbanceObserverConfig::default());
+        // 13 m/s of relative wind on an Iris: some 4.5 m/s² from ahead, 1 m/s² from the side.
+        let force = Vector3::new(-4.5, 1.0, 0.0);
+        // The autopilot has been flying it: its acceleration cancels the force.
+        let mut realised = -force;
+        run(&mut observer, 1, 2, |_| -force, |_| force, &mut realised);
+        assert_relative_eq!(observer.estimate_in_world_mps2(), force, epsilon = 1e-9);
+        // It stays there while the vehicle keeps flying steadily.
+        run(&mut observer, 2, 2000, |_| -force, |_| force, &mut realised);
+        assert_relative_eq!(observer.estimate_in_world_mps2(), force, epsilon = 1e-9);
+        // Without a command (the autopilot's own loop flying), the start is the same.
+        let mut held = DisturbanceObserver::new(DisturbanceObserverConfig::default());
+        let attitude = attitude_for(&-force);
+        let sample = InertialSample {
+            time_ns: 1_000_000,
+            gyro_in_body_radps: Vector3::zeros(),
+            specific_force_in_body_mps2: attitude
+                .inverse_transform_vector(&(-Vector3::z() * GRAVITY_MPS2)),
+        };
+        held.update(&[sample], None, |_| Some(attitude));
+        assert_relative_eq!(held.estimate_in_world_mps2(), force, epsilon = 1e-9);
     }
 
     #[test]

@@ -107,6 +107,42 @@ fn cached_deck_state(
     state
 }
 
+/// The thrust and attitude of steady flight at the start: the vehicle leaning into the drag of
+/// the air past it (`wind_in_world_mps` against its velocity) and the scenario's disturbance
+/// force, as it would be after flying with the deck for a while. `None` when nothing pushes it
+/// (it starts level at hover thrust, exactly as without a trim).
+///
+/// The drag depends on the attitude (its coefficients are per body axis), so the attitude is
+/// found by fixed-point iteration: a handful of steps settle it to far below a microradian.
+fn steady_flight(
+    autopilot: &Autopilot,
+    scenario: &Scenario,
+    heading: &Heading,
+    body: &RigidBodyState,
+    wind_in_world_mps: &Vector3<f64>,
+) -> Option<AttitudeThrustSetpoint> {
+    let vehicle = &scenario.vehicle;
+    let air_relative_in_world = body.velocity_in_world_mps - wind_in_world_mps;
+    let pushes = scenario.disturbance_force_in_world_n != Vector3::zeros()
+        || (!vehicle.drag.is_none() && air_relative_in_world != Vector3::zeros());
+    if !pushes {
+        return None;
+    }
+    let mut world_from_body = body.world_from_body;
+    let mut setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), heading);
+    for _ in 0..20 {
+        let drag_in_world_n = world_from_body.transform_vector(
+            &vehicle
+                .drag
+                .force_in_body_n(&world_from_body.inverse_transform_vector(&air_relative_in_world)),
+        );
+        let push_mps2 = (drag_in_world_n + scenario.disturbance_force_in_world_n) / vehicle.mass_kg;
+        setpoint = autopilot.setpoint_from_acceleration(&-push_mps2, heading);
+        world_from_body = setpoint.attitude.world_from_body();
+    }
+    Some(setpoint)
+}
+
 /// The deck, the vehicle and its autopilot.
 pub(crate) struct World {
     deck: Box<dyn DeckMotion>,
@@ -161,9 +197,37 @@ impl World {
         // The truth is looked at every outer-loop tick: the longest gap between two looks, with
         // a physics step either side.
         let look_ahead_s = (1e9 / scenario.rates.control_hz as f64).ceil() * 1e-9 + 2.0 * step_s;
+        let air = (!scenario.vehicle.drag.is_none()).then(|| {
+            let mut air = Air::new(scenario);
+            if scenario.wind.is_some() {
+                // The air at the start, for the first record and the trim.
+                air.advance(0.0, &body, || deck_at_start);
+            }
+            air
+        });
+        let trim = if initial.trim {
+            steady_flight(
+                &autopilot,
+                scenario,
+                &heading,
+                &body,
+                &air.as_ref().map_or_else(Vector3::zeros, Air::wind_in_world_mps),
+            )
+        } else {
+            None
+        };
+        let setpoint = match trim {
+            Some(setpoint) => {
+                body.world_from_body = setpoint.attitude.world_from_body();
+                setpoint
+            }
+            None => autopilot.setpoint_from_acceleration(&Vector3::zeros(), &heading),
+        };
         let body_at_start = body;
-        let quadrotor = Quadrotor::new(scenario.vehicle.clone(), body, step_s)?;
-        let setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), &heading);
+        let mut quadrotor = Quadrotor::new(scenario.vehicle.clone(), body, step_s)?;
+        if trim.is_some() && scenario.actuation == Actuation::Rotors {
+            quadrotor.spin_rotors_for_thrust(setpoint.thrust_n);
+        }
         Ok(Self {
             deck,
             quadrotor,
@@ -175,14 +239,7 @@ impl World {
             setpoint,
             autopilot,
             acceleration_setpoint_in_world_mps2: Vector3::zeros(),
-            air: (!scenario.vehicle.drag.is_none()).then(|| {
-                let mut air = Air::new(scenario);
-                if scenario.wind.is_some() {
-                    // The air at the start, for the first record.
-                    air.advance(0.0, &body_at_start, || deck_at_start);
-                }
-                air
-            }),
+            air,
             windy: scenario.wind.is_some(),
             deck_half_size_m: scenario.target.deck_size_m * 0.5,
             motors_cut: false,
@@ -378,5 +435,43 @@ impl World {
                 &self.disturbance_force_in_world_n,
             ),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The patrol boat's vehicle in a steady 8 m/s headwind, flying with the boat at 5 m/s:
+    /// after 0.2 s of holding its first setpoint, how much its velocity has changed (m/s).
+    fn velocity_change_holding_the_start(trim: bool) -> f64 {
+        let overrides = [
+            "wind.turbulence=\"none\"".to_string(),
+            "wind.air_wake=false".to_string(),
+            "wind.from_deg=0.0".to_string(),
+            format!("initial.trim={trim}"),
+        ];
+        let scenario = Scenario::from_toml(
+            include_str!("../../../scenarios/patrol-ss4.toml"),
+            "patrol-ss4",
+            &overrides,
+        )
+        .unwrap();
+        let mut world = World::new(&scenario, build_deck(&scenario).unwrap()).unwrap();
+        let start = world.body().velocity_in_world_mps;
+        let step_ns = scenario.rates.physics_step_ns();
+        for step in 0..200_000_000 / step_ns {
+            world.step(step * step_ns);
+        }
+        (world.body().velocity_in_world_mps - start).norm()
+    }
+
+    #[test]
+    fn a_trimmed_start_is_steady_flight_in_the_relative_wind() {
+        let trimmed = velocity_change_holding_the_start(true);
+        let level = velocity_change_holding_the_start(false);
+        // 13 m/s of relative wind decelerates a level Iris at some 4 m/s².
+        assert!(level > 0.5, "level start: {level} m/s");
+        assert!(trimmed < 0.01, "trimmed start: {trimmed} m/s");
     }
 }

@@ -91,6 +91,12 @@ impl Quadrotor {
         Ok(quadrotor)
     }
 
+    /// Spins every rotor to a quarter of `total_thrust_n` (within the rotors' speed limit): a
+    /// vehicle that starts in steady flight rather than at hover thrust.
+    pub fn spin_rotors_for_thrust(&mut self, total_thrust_n: f64) {
+        self.set_rotor_speeds([self.speed_for_thrust(0.25 * total_thrust_n); 4]);
+    }
+
     /// The vehicle's parameters.
     pub fn params(&self) -> &QuadrotorParams {
         &self.params

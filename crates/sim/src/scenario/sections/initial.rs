@@ -13,6 +13,7 @@ pub(crate) struct RawInitial {
     height_m: f64,
     velocity_mps: [f64; 3],
     yaw_deg: f64,
+    trim: bool,
 }
 
 impl Default for RawInitial {
@@ -24,6 +25,7 @@ impl Default for RawInitial {
             height_m: 5.0,
             velocity_mps: [0.0; 3],
             yaw_deg: 0.0,
+            trim: true,
         }
     }
 }
@@ -41,6 +43,10 @@ pub struct InitialCondition {
     pub velocity_in_world_mps: Vector3<f64>,
     /// Initial (and held) heading (rad).
     pub yaw_rad: f64,
+    /// The vehicle starts in steady flight: leaning into the relative wind and the scenario's
+    /// disturbance force, its thrust balancing them with gravity (`false`: level, at hover
+    /// thrust, whatever pushes it).
+    pub trim: bool,
 }
 
 pub(crate) fn validate(raw: &RawInitial, origin: &str) -> Result<InitialCondition, ScenarioError> {
@@ -80,5 +86,6 @@ pub(crate) fn validate(raw: &RawInitial, origin: &str) -> Result<InitialConditio
             "[-360, 360] degrees",
         )?
         .to_radians(),
+        trim: i.trim,
     })
 }
