@@ -63,6 +63,9 @@ struct RawPerception {
     /// The radius of the deck the flow's points come from (m); left out for the annulus.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     deck_flow_radius_m: Option<f64>,
+    /// `q` and the height from the markers too (left out when not).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    markers: bool,
 }
 
 impl RecordingMeta {
@@ -92,6 +95,7 @@ impl RecordingMeta {
                     DeckNormalSource::Image { .. } => Some("image".to_string()),
                 },
                 deck_flow_radius_m: s.deck_flow_radius_m,
+                markers: s.markers,
             }),
         };
         let header = "# A deckland recording (format 1): frames, IMU, calibration and mount.\n";
@@ -162,6 +166,7 @@ impl RecordingMeta {
                         }
                         radius => radius,
                     },
+                    markers: p.markers,
                 })
             })
             .transpose()?;

@@ -16,7 +16,7 @@
 //! one scale; the diagonals' cross product is then the plane's normal. This is the square's
 //! homography reduced to what the law needs, η, without the attitude's level-deck assumption.
 
-use nalgebra::{Matrix3, Point2, Vector3};
+use nalgebra::{Matrix3, Point2, Vector2, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
 
@@ -73,6 +73,69 @@ pub fn height_from_square(
         }
     }
     (count > 0).then(|| sum / count as f64)
+}
+
+/// `q` and the height (m) from landmarks at known places on the deck: each a pixel and its
+/// position in the deck frame (m, x toward the bow, y to starboard, relative to the target
+/// centre); at least two apart.
+///
+/// The landmarks' scaled bearings `s_i = p_i / (ηᵀ p_i)` lie on the plane `ηᵀs = 1`, where the
+/// deck appears turned and shrunk by `1/d`: `s_i = q + R(φ) c_i / d` in a basis of that plane,
+/// with `q` the image of the target centre. A least-squares similarity (Procrustes: the
+/// centroids, then the rotation and the scale) gives `q` and `d` together. With the square's
+/// four corners, whose deck positions sum to zero, `q` is exactly the paper's centroid of the
+/// scaled corners ([`centroid_feature`]); with any other set it is the same quantity, the target
+/// centre over the height, so the law's `q` stays continuous when the set changes.
+/// `None` when a ray misses the deck or the landmarks do not fix a scale.
+pub fn centroid_from_landmarks(
+    camera: &CameraModel,
+    mount: &CameraMount,
+    landmarks: &[(Point2<f64>, Vector2<f64>)],
+    eta_in_body: &Vector3<f64>,
+) -> Option<(Vector3<f64>, f64)> {
+    let eta = eta_in_body.try_normalize(1e-12)?;
+    // A basis (e1, e2, η), right-handed as the deck's (x, y, z down) is: no reflection between.
+    let helper = if eta.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = (helper - eta * eta.dot(&helper)).normalize();
+    let e2 = eta.cross(&e1);
+    let mut on_plane = Vec::with_capacity(landmarks.len());
+    for (pixel, _) in landmarks {
+        let bearing = mount.direction_in_body(&camera.pixel_to_ray(pixel)?.into_inner());
+        let height = eta.dot(&bearing);
+        if height <= 1e-9 {
+            return None;
+        }
+        let scaled = bearing / height;
+        on_plane.push(Vector2::new(e1.dot(&scaled), e2.dot(&scaled)));
+    }
+    let n = landmarks.len() as f64;
+    let mean_image = on_plane.iter().sum::<Vector2<f64>>() / n;
+    let mean_deck = landmarks.iter().map(|(_, c)| c).sum::<Vector2<f64>>() / n;
+    let (mut dot, mut cross, mut spread) = (0.0, 0.0, 0.0);
+    for (x, (_, c)) in on_plane.iter().zip(landmarks) {
+        let (x, c) = (x - mean_image, c - mean_deck);
+        dot += c.dot(&x);
+        cross += c.perp(&x);
+        spread += c.norm_squared();
+    }
+    if spread <= 1e-12 {
+        return None;
+    }
+    let scale = dot.hypot(cross) / spread;
+    if !(scale > 1e-9) {
+        return None;
+    }
+    let (sin, cos) = cross.atan2(dot).sin_cos();
+    let turned = Vector2::new(
+        cos * mean_deck.x - sin * mean_deck.y,
+        sin * mean_deck.x + cos * mean_deck.y,
+    );
+    let centre = mean_image - turned * scale;
+    Some((e1 * centre.x + e2 * centre.y + eta, 1.0 / scale))
 }
 
 /// The deck plane's normal measured from the square's corners: η in body axes, pointing from
@@ -259,6 +322,54 @@ mod tests {
         assert!((from_side - d).abs() < 1e-9, "{from_side} vs {d}");
         side[1] = None;
         assert!(height_from_square(&camera, &mount, &side, &eta, 0.8).is_none());
+    }
+
+    #[test]
+    fn landmarks_anywhere_on_the_deck_give_the_squares_q_and_height() {
+        let View {
+            camera,
+            mount,
+            world_from_body,
+            body,
+            centre,
+        } = view();
+        let eta = world_from_body.inverse_transform_vector(&Vector3::z());
+        let pixel_of = |x: f64, y: f64| {
+            let in_body = world_from_body
+                .inverse_transform_vector(&(centre + Vector3::new(x, y, 0.0) - body));
+            camera.project(&mount.point_in_camera(&in_body)).unwrap()
+        };
+        let truth = world_from_body.inverse_transform_vector(&(centre - body)) / (centre - body).z;
+        let d = (centre - body).z;
+        // The square's corners: the paper's centroid.
+        let corners = [(-0.4, -0.4), (0.4, -0.4), (0.4, 0.4), (-0.4, 0.4)];
+        let square: Vec<_> = corners
+            .iter()
+            .map(|&(x, y)| (pixel_of(x, y), Vector2::new(x, y)))
+            .collect();
+        let (q, height) = centroid_from_landmarks(&camera, &mount, &square, &eta).unwrap();
+        let square_pixels = [0, 1, 2, 3].map(|i| Some(square[i].0));
+        let paper = centroid_feature(&camera, &mount, &square_pixels, &eta).unwrap();
+        assert!((q - paper).norm() < 1e-12, "{q:?} vs {paper:?}");
+        assert!((height - d).abs() < 1e-9);
+        // One small marker off centre, and two points: the same q and height.
+        for set in [
+            vec![(0.18, -0.38), (0.18, -0.18), (0.38, -0.18), (0.38, -0.38)],
+            vec![(-0.3, 0.1), (0.2, 0.25)],
+        ] {
+            let landmarks: Vec<_> = set
+                .iter()
+                .map(|&(x, y)| (pixel_of(x, y), Vector2::new(x, y)))
+                .collect();
+            let (q, height) = centroid_from_landmarks(&camera, &mount, &landmarks, &eta).unwrap();
+            assert!((q - truth).norm() < 1e-9 * truth.norm(), "{q:?} vs {truth:?}");
+            assert!((height - d).abs() < 1e-9, "{height} vs {d}");
+        }
+        // One point, or points at one place, fix no scale.
+        let one = [(pixel_of(0.1, 0.1), Vector2::new(0.1, 0.1))];
+        assert!(centroid_from_landmarks(&camera, &mount, &one, &eta).is_none());
+        let twice = [one[0], one[0]];
+        assert!(centroid_from_landmarks(&camera, &mount, &twice, &eta).is_none());
     }
 
     #[test]

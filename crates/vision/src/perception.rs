@@ -10,14 +10,21 @@
 use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use crate::camera::{CameraModel, CameraMount};
-use crate::centroid::{SquarePlane, centroid_feature, deck_normal_from_square, height_from_square};
+use crate::centroid::{
+    SquarePlane, centroid_feature, centroid_from_landmarks, deck_normal_from_square,
+    height_from_square,
+};
 use crate::error::VisionError;
 use crate::features::{AnnulusGrid, DeckRegion, SelectionParams, SelectionScratch, select_points};
 use crate::flow::{BearingPair, FlowContext, FlowEstimator, FlowScratch, estimate_w};
 use crate::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
-use crate::landmarks::{LandmarkConfig, LandmarkScratch, LensMap, detect_red_square_through};
+use crate::landmarks::{
+    DetectedMarker, LandmarkConfig, LandmarkScratch, LensMap, MarkerConfig, MarkerScratch,
+    detect_markers, detect_red_square_through,
+};
 use crate::lk::{LkParams, LkScratch, TrackStatus, track};
 use crate::pyramid::Pyramid;
+use crate::target::{FiducialMarker, TargetLayout};
 
 /// Pipeline settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,6 +54,12 @@ pub struct PerceptionConfig {
     /// annulus, the paper's). Only with the least-squares estimator: the annulus integral
     /// needs the annulus.
     pub deck_flow_radius_m: Option<f64>,
+    /// Measure `q` and the height from the target's AprilTag markers when the red square is
+    /// not whole in the view (fewer than four corners): down to contact, where the square no
+    /// longer fits. The markers are the paper's layout scaled to `square_side_m`.
+    pub markers: bool,
+    /// Marker detection settings.
+    pub marker_detection: MarkerConfig,
 }
 
 /// Where η, the deck plane's normal in body axes, comes from.
@@ -157,6 +170,8 @@ pub struct PerceptionSettings {
     /// Flow points from the deck within this radius of the target (m), as
     /// [`PerceptionConfig::deck_flow_radius_m`].
     pub deck_flow_radius_m: Option<f64>,
+    /// `q` and the height from the markers too, as [`PerceptionConfig::markers`].
+    pub markers: bool,
 }
 
 impl Default for PerceptionSettings {
@@ -172,6 +187,7 @@ impl Default for PerceptionSettings {
             square_side_m: c.square_side_m,
             deck_normal: c.deck_normal,
             deck_flow_radius_m: c.deck_flow_radius_m,
+            markers: c.markers,
         }
     }
 }
@@ -185,6 +201,7 @@ impl PerceptionSettings {
             predict_tracks: self.predict_tracks,
             deck_normal: self.deck_normal,
             deck_flow_radius_m: self.deck_flow_radius_m,
+            markers: self.markers,
             ..PerceptionConfig::default()
         }
         .with_estimator(self.estimator);
@@ -211,6 +228,8 @@ impl Default for PerceptionConfig {
             predict_tracks: true,
             deck_normal: DeckNormalSource::Attitude,
             deck_flow_radius_m: None,
+            markers: false,
+            marker_detection: MarkerConfig::default(),
         }
     }
 }
@@ -277,6 +296,9 @@ pub struct FrameMeasurement {
     pub landmarks_seen: usize,
     /// The corners (cyclic slots; `None`: not in the image).
     pub corners_px: [Option<Point2<f64>>; 4],
+    /// Markers decoded (looked for only when the square is not whole in the view); when any
+    /// were, `q` and the height are theirs.
+    pub markers_seen: usize,
     /// The estimator that computed `W`.
     pub estimator: FlowEstimator,
 }
@@ -320,6 +342,11 @@ pub struct Perception {
     selection_scratch: SelectionScratch,
     flow_scratch: FlowScratch,
     landmark_scratch: LandmarkScratch,
+    /// The target's markers (the paper's layout at the configured square size).
+    markers: Vec<FiducialMarker>,
+    marker_scratch: MarkerScratch,
+    markers_found: Vec<DetectedMarker>,
+    landmarks: Vec<(Point2<f64>, nalgebra::Vector2<f64>)>,
 }
 
 impl Perception {
@@ -345,6 +372,12 @@ impl Perception {
             selection_scratch: SelectionScratch::default(),
             flow_scratch: FlowScratch::default(),
             landmark_scratch: LandmarkScratch::default(),
+            markers: TargetLayout::paper_with_square_side(config.square_side_m)
+                .map(|layout| layout.markers)
+                .unwrap_or_default(),
+            marker_scratch: MarkerScratch::default(),
+            markers_found: Vec::new(),
+            landmarks: Vec::new(),
         }
     }
 
@@ -410,6 +443,10 @@ impl Perception {
             selection_scratch,
             flow_scratch,
             landmark_scratch,
+            markers,
+            marker_scratch,
+            markers_found,
+            landmarks,
         } = self;
         let (camera, mount, config) = (&*camera, &*mount, &*config);
         let [first_pyramid, second_pyramid] = pyramids;
@@ -464,14 +501,42 @@ impl Perception {
             DeckNormalSource::Image { .. } => deck_normal_from_square(camera, mount, &corners_px),
         };
         let (eta, image_plane) = fused_deck_normal(config.deck_normal, &attitude_eta, image_plane);
-        let (q, height_m) = match square {
-            None => (Err(Missing::NoTarget), Err(Missing::NoTarget)),
-            Some(_) => (
+        markers_found.clear();
+        if config.markers && landmarks_seen < 4 {
+            let lens = (!camera.distortion().is_none()).then_some(camera as &dyn LensMap);
+            detect_markers(
+                frame,
+                markers,
+                &config.marker_detection,
+                lens,
+                marker_scratch,
+                markers_found,
+            );
+        }
+        landmarks.clear();
+        for found in markers_found.iter() {
+            let in_deck = markers[found.index].corners_in_deck_m();
+            landmarks.extend(
+                found
+                    .corners_px
+                    .iter()
+                    .zip(&in_deck)
+                    .map(|(pixel, corner)| (*pixel, corner.xy())),
+            );
+        }
+        let from_markers = (!landmarks.is_empty())
+            .then(|| centroid_from_landmarks(camera, mount, landmarks, &eta))
+            .flatten();
+        let (q, height_m) = match (from_markers, square) {
+            (Some((q, height_m)), _) => (Ok(q), Ok(height_m)),
+            (None, None) => (Err(Missing::NoTarget), Err(Missing::NoTarget)),
+            (None, Some(_)) => (
                 centroid_feature(camera, mount, &corners_px, &eta).ok_or(Missing::TooFewCorners),
                 height_from_square(camera, mount, &corners_px, &eta, config.square_side_m)
                     .ok_or(Missing::TooFewCorners),
             ),
         };
+        let markers_seen = markers_found.len();
 
         // Stage 2: W from the flow between the previous frame and this one, the points tracked
         // in two halves at once (each point's track depends on no other).
@@ -604,6 +669,7 @@ impl Perception {
             points_tracked,
             landmarks_seen,
             corners_px,
+            markers_seen,
             estimator: self.config.estimator,
         })
     }

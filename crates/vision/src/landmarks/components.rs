@@ -2,9 +2,9 @@
 //! runs), the largest component, and membership of a pixel in it.
 
 use super::RgbImageRef;
-use super::mask::{RedTest, Run};
+use super::mask::Run;
 
-fn find_root(parent: &mut [usize], mut i: usize) -> usize {
+pub(super) fn find_root(parent: &mut [usize], mut i: usize) -> usize {
     while parent[i] != i {
         let up = parent[parent[i]];
         parent[i] = up;
@@ -13,11 +13,12 @@ fn find_root(parent: &mut [usize], mut i: usize) -> usize {
     i
 }
 
-/// Run-length encodes the red mask row by row and unions 8-connected runs of adjacent rows.
-/// The lower index always becomes the root, so a component's root is its first run in raster order.
+/// Run-length encodes the mask that `fill_row` makes of each RGB row (the red test, the
+/// markers' dark test) and unions 8-connected runs of adjacent rows. The lower index always
+/// becomes the root, so a component's root is its first run in raster order.
 pub(super) fn label_runs(
     image: &RgbImageRef,
-    test: &RedTest,
+    fill_row: impl Fn(&[u8], &mut [u8]),
     mask_row: &mut Vec<u8>,
     runs: &mut Vec<Run>,
     row_first: &mut Vec<usize>,
@@ -34,7 +35,7 @@ pub(super) fn label_runs(
         // The mask's 16-bit min/max need SSE4.1 at least: on the wide vector unit.
         crate::simd::with_wide_vectors(
             #[inline(always)]
-            || test.fill_row(row, mask_row),
+            || fill_row(row, mask_row),
         );
         let first = runs.len();
         row_first.push(first);

@@ -1,4 +1,5 @@
-//! Detection of the landing target's red square and of its four corners (the landmarks).
+//! Detection of the landing target's red square and of its four corners (the landmarks), and
+//! of its AprilTag markers ([`detect_markers`], their own method in its module).
 //!
 //! # Method
 //! 1. **Red mask.** Every pixel is tested against HSV thresholds ([`RedThresholds`]) in 16-bit
@@ -56,6 +57,7 @@ mod components;
 mod contour;
 mod corners;
 mod edges;
+mod markers;
 mod mask;
 mod sides;
 #[cfg(test)]
@@ -72,6 +74,8 @@ use corners::{corners_from_sides, flag_red_beyond_sides};
 use edges::{Edge, FitBufs, Img, Sample, measure_sides};
 use mask::{RedTest, Run};
 use sides::group_sides;
+
+pub use markers::{DetectedMarker, MarkerConfig, MarkerScratch, detect_markers};
 
 type V2 = Vector2<f64>;
 
@@ -282,7 +286,15 @@ pub fn detect_red_square_through(
     } = scratch;
 
     let test = RedTest::new(&config.red);
-    label_runs(image, &test, mask_row, runs, row_first, parent);
+    label_runs(
+        image,
+        #[inline(always)]
+        |row, mask| test.fill_row(row, mask),
+        mask_row,
+        runs,
+        row_first,
+        parent,
+    );
     let Some((best, area_px)) = largest_component(runs, parent, area) else {
         return Ok(None);
     };

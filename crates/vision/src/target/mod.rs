@@ -38,6 +38,15 @@ pub mod tag36h11 {
         TAG36H11_CODES.len()
     }
 
+    /// The 36-bit code read from a tag's cells: `white(row, column)` of the 10 × 10 grid (white
+    /// ring included, row-major as in [`pattern`]) for each data cell.
+    pub fn code_from_cells(white: impl Fn(usize, usize) -> bool) -> u64 {
+        (0..36).fold(0u64, |code, bit| {
+            let on = white(usize::from(BIT_Y[bit]) + 1, usize::from(BIT_X[bit]) + 1);
+            code | (u64::from(on) << (35 - bit))
+        })
+    }
+
     /// The 10 × 10 pattern of tag `id`, row-major (`[y][x]`, x right, y down), `true` = white;
     /// `None` for an id outside the family.
     pub fn pattern(id: usize) -> Option<[[bool; TOTAL_CELLS]; TOTAL_CELLS]> {
@@ -319,6 +328,11 @@ mod tests {
             .count();
         assert_eq!(white_data as u32, TAG36H11_CODES[0].count_ones());
         assert!(tag36h11::pattern(587).is_none());
+        // Reading the pattern's cells gives the code back.
+        for id in [0, 1, 4, 300, 586] {
+            let p = tag36h11::pattern(id).unwrap();
+            assert_eq!(tag36h11::code_from_cells(|row, column| p[row][column]), TAG36H11_CODES[id]);
+        }
     }
 
     #[test]

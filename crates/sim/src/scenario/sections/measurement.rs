@@ -19,6 +19,8 @@
 //!                            # with the deck plane measured from the square's corners (camera)
 //! flow_region = "annulus"   # annulus | deck: the flow's points from the paper's annulus, or
 //!                            # from the deck around the detected target (camera, wls)
+//! markers = false            # q and the height from the AprilTag markers when the red square
+//!                            # is not whole in the view: down to contact (camera)
 //! compare_without_derotation = false  # also measure W without derotation, for the summary
 //! gps_hz = 10                # GPS fix rate (sensors)
 //! gps_position_noise_m = 0.05
@@ -97,6 +99,7 @@ pub(crate) struct RawMeasurement {
     predict_tracks: bool,
     deck_normal: RawDeckNormal,
     flow_region: RawFlowRegion,
+    markers: bool,
     compare_without_derotation: bool,
     gps_hz: i64,
     gps_position_noise_m: f64,
@@ -137,6 +140,7 @@ impl Default for RawMeasurement {
                 DeckNormalSource::Image { .. } => RawDeckNormal::Image,
             },
             flow_region: RawFlowRegion::Annulus,
+            markers: perception.markers,
             compare_without_derotation: false,
             gps_hz: 10,
             // A consumer GNSS receiver with SBAS: a few centimetres of short-term noise.
@@ -373,6 +377,7 @@ pub(crate) fn validate(
                                     .max(0.5 * square_side_m),
                             ),
                         },
+                        markers: m.markers,
                     },
                     compare_without_derotation: m.compare_without_derotation,
                 },

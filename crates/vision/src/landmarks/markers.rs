@@ -1,0 +1,659 @@
+//! The target's AprilTag 36h11 markers found in a frame: which of the layout's markers, and
+//! their four corners to sub-pixel. They are the landmarks below the height where the red
+//! square still fits in the view.
+//!
+//! # Method
+//! 1. **Dark mask.** A pixel is dark when its largest channel (the HSV value) is below a
+//!    threshold halfway between the frame's dark and bright levels (the 5th and 95th
+//!    percentiles of every fourth pixel of every fourth row): a tag's black cells are dark; its
+//!    white cells, its white ring and the red square around it are bright.
+//! 2. **Components.** The dark runs joined into 8-connected components (union–find over runs,
+//!    as for the red square). A tag's black ring, with the black data cells that touch it, is one
+//!    component; components too small for `min_side_px` or touching the image border are
+//!    dropped.
+//! 3. **Quadrilateral.** The convex hull of the component's row ends; its two points farthest
+//!    apart are opposite corners, and the hull points farthest from their diagonal on either side
+//!    the other two.
+//! 4. **Decoding.** A homography maps the tag's square onto the quadrilateral (in ideal pixels,
+//!    through the lens with one); the 10 × 10 cells are sampled at their centres. The black ring
+//!    and the white ring give the black and white levels, and must read as such; the 36 data
+//!    cells, read at the levels' midpoint in each of the four rotations, must match one of the
+//!    layout's markers within `max_bit_errors` bits (the family's codes differ in 11 or more).
+//!    The matching rotation puts the corners in the tag's order.
+//! 5. **Sub-pixel corners.** Across each side, at about every pixel along it away from the
+//!    corners, a profile of the value normalised between the black and white levels; for a step
+//!    blurred by any symmetric kernel (area sampling, optics) the profile's integral places the
+//!    edge exactly. A total-least-squares line through the edge points (in ideal pixels with a
+//!    lens, where the sides are straight; a second pass without outliers), and the corners at
+//!    the lines' intersections. Twice: the second pass profiles across the refined sides.
+//!
+//! Pixel convention as for the red square: pixel centres at integer coordinates.
+
+use nalgebra::{Matrix3, Point2, SMatrix, SVector, Vector3};
+
+use super::components::{find_root, label_runs};
+use super::mask::Run;
+use super::{LensMap, RgbImageRef, V2};
+use crate::target::{FiducialMarker, TAG36H11_CODES, tag36h11};
+
+/// Marker detection settings. Defaults: sides of at least 16 px (2 px per cell), up to 2 bits
+/// wrong, a contrast of at least 40 levels between the black and the white ring.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerConfig {
+    /// The shortest side of a marker's black square that is decoded (px).
+    pub min_side_px: f64,
+    /// The most data bits that may read wrong.
+    pub max_bit_errors: u32,
+    /// The least difference between the white and the black ring's mean values (0–255).
+    pub min_contrast: f64,
+}
+
+impl Default for MarkerConfig {
+    fn default() -> Self {
+        Self {
+            min_side_px: 16.0,
+            max_bit_errors: 2,
+            min_contrast: 40.0,
+        }
+    }
+}
+
+/// A marker found in a frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectedMarker {
+    /// Its index in the layout's markers.
+    pub index: usize,
+    /// Its tag id.
+    pub id: usize,
+    /// The corners of its black square (px), in the tag's order: top-left, top-right,
+    /// bottom-right, bottom-left of the tag image (as [`FiducialMarker::corners_in_deck_m`]).
+    pub corners_px: [Point2<f64>; 4],
+    /// Data bits that read wrong.
+    pub bit_errors: u32,
+}
+
+/// Reusable buffers of [`detect_markers`].
+#[derive(Debug, Default)]
+pub struct MarkerScratch {
+    mask_row: Vec<u8>,
+    runs: Vec<Run>,
+    row_first: Vec<usize>,
+    parent: Vec<usize>,
+    histogram: Vec<u32>,
+    bounds: Vec<Bounds>,
+    candidate_of_root: Vec<usize>,
+    row_ends: Vec<Vec<V2>>,
+    hull: Vec<V2>,
+    edge_points: Vec<V2>,
+}
+
+/// A component's pixel count and bounding box.
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    area: usize,
+    u_min: usize,
+    u_max: usize,
+    v_min: usize,
+    v_max: usize,
+}
+
+/// The frame's largest channel at a pixel.
+fn value_at(image: &RgbImageRef, u: usize, v: usize) -> u8 {
+    let i = 3 * (v * image.width + u);
+    let p = &image.pixels[i..i + 3];
+    p[0].max(p[1]).max(p[2])
+}
+
+/// The largest channel, bilinearly interpolated at `pixel`; `None` outside the pixel centres.
+fn value_bilinear(image: &RgbImageRef, pixel: V2) -> Option<f64> {
+    let (u, v) = (pixel.x, pixel.y);
+    if !(u >= 0.0 && v >= 0.0) {
+        return None;
+    }
+    let (u0, v0) = (u.floor() as usize, v.floor() as usize);
+    if u0 + 1 >= image.width || v0 + 1 >= image.height {
+        return None;
+    }
+    let (fu, fv) = (u - u0 as f64, v - v0 as f64);
+    let at = |du, dv| f64::from(value_at(image, u0 + du, v0 + dv));
+    let top = at(0, 0) + (at(1, 0) - at(0, 0)) * fu;
+    let bottom = at(0, 1) + (at(1, 1) - at(0, 1)) * fu;
+    Some(top + (bottom - top) * fv)
+}
+
+/// Image and ideal pixels, through the lens when there is one.
+struct Pixels<'a> {
+    lens: Option<&'a dyn LensMap>,
+}
+
+impl Pixels<'_> {
+    fn ideal(&self, image_px: V2) -> Option<V2> {
+        match self.lens {
+            None => Some(image_px),
+            Some(lens) => lens
+                .ideal_from_image(Point2::from(image_px))
+                .map(|p| p.coords),
+        }
+    }
+
+    fn image(&self, ideal_px: V2) -> Option<V2> {
+        match self.lens {
+            None => Some(ideal_px),
+            Some(lens) => lens
+                .image_from_ideal(Point2::from(ideal_px))
+                .map(|p| p.coords),
+        }
+    }
+}
+
+/// Finds the layout's `markers` in `image` into `found` (cleared first), at most one detection
+/// per marker (the one with the fewest bits wrong).
+pub fn detect_markers(
+    image: &RgbImageRef,
+    markers: &[FiducialMarker],
+    config: &MarkerConfig,
+    lens: Option<&dyn LensMap>,
+    scratch: &mut MarkerScratch,
+    found: &mut Vec<DetectedMarker>,
+) {
+    found.clear();
+    let (w, h) = (image.width, image.height);
+    if markers.is_empty() || w < 3 || h < 3 || image.pixels.len() != 3 * w * h {
+        return;
+    }
+    let Some(threshold) = dark_threshold(image, config.min_contrast, &mut scratch.histogram)
+    else {
+        return;
+    };
+    let MarkerScratch {
+        mask_row,
+        runs,
+        row_first,
+        parent,
+        bounds,
+        candidate_of_root,
+        row_ends,
+        hull,
+        edge_points,
+        ..
+    } = scratch;
+    label_runs(
+        image,
+        #[inline(always)]
+        |row, mask| {
+            for (m, p) in mask.iter_mut().zip(row.chunks_exact(3)) {
+                *m = u8::from(p[0].max(p[1]).max(p[2]) < threshold);
+            }
+        },
+        mask_row,
+        runs,
+        row_first,
+        parent,
+    );
+    // Each run's component and the components' extents.
+    bounds.clear();
+    bounds.resize(
+        runs.len(),
+        Bounds {
+            area: 0,
+            u_min: usize::MAX,
+            u_max: 0,
+            v_min: usize::MAX,
+            v_max: 0,
+        },
+    );
+    for (i, run) in runs.iter().enumerate() {
+        let root = find_root(parent, i);
+        parent[i] = root;
+        let b = &mut bounds[root];
+        b.area += run.end - run.start;
+        b.u_min = b.u_min.min(run.start);
+        b.u_max = b.u_max.max(run.end - 1);
+        b.v_min = b.v_min.min(run.v);
+        b.v_max = b.v_max.max(run.v);
+    }
+    // Candidates: big enough for a decodable tag, clear of the border.
+    let min_extent = (0.7 * config.min_side_px) as usize;
+    // The black ring alone covers 7/16 of the tag's square.
+    let min_area = (0.4 * config.min_side_px * config.min_side_px) as usize;
+    candidate_of_root.clear();
+    candidate_of_root.resize(runs.len(), usize::MAX);
+    let mut candidates = 0;
+    for (root, b) in bounds.iter().enumerate() {
+        let fits = b.area >= min_area.max(1)
+            && b.u_max - b.u_min >= min_extent
+            && b.v_max - b.v_min >= min_extent
+            && b.u_min > 0
+            && b.v_min > 0
+            && b.u_max + 1 < w
+            && b.v_max + 1 < h;
+        if fits {
+            candidate_of_root[root] = candidates;
+            candidates += 1;
+        }
+    }
+    if row_ends.len() < candidates {
+        row_ends.resize_with(candidates, Vec::new);
+    }
+    for ends in row_ends.iter_mut().take(candidates) {
+        ends.clear();
+    }
+    for (i, run) in runs.iter().enumerate() {
+        let candidate = candidate_of_root[parent[i]];
+        if candidate != usize::MAX {
+            let v = run.v as f64;
+            row_ends[candidate].push(V2::new(run.start as f64, v));
+            row_ends[candidate].push(V2::new((run.end - 1) as f64, v));
+        }
+    }
+    let pixels = Pixels { lens };
+    for ends in row_ends.iter().take(candidates) {
+        convex_hull(ends, hull);
+        let Some(quad) = quadrilateral(hull, config.min_side_px) else {
+            continue;
+        };
+        let Some(decoded) = decode(image, &pixels, &quad, markers, config) else {
+            continue;
+        };
+        let Some(corners_px) = refine_corners(image, &pixels, &decoded, edge_points) else {
+            continue;
+        };
+        let detection = DetectedMarker {
+            index: decoded.index,
+            id: markers[decoded.index].id,
+            corners_px: corners_px.map(Point2::from),
+            bit_errors: decoded.bit_errors,
+        };
+        match found.iter_mut().find(|m| m.index == detection.index) {
+            Some(other) if other.bit_errors > detection.bit_errors => *other = detection,
+            Some(_) => {}
+            None => found.push(detection),
+        }
+    }
+}
+
+/// The dark test's threshold: halfway between the 5th and 95th percentiles of the largest
+/// channel over a sparse grid of pixels; `None` when they are less than `min_contrast` apart
+/// (nothing in the frame could be a tag).
+fn dark_threshold(image: &RgbImageRef, min_contrast: f64, histogram: &mut Vec<u32>) -> Option<u8> {
+    histogram.clear();
+    histogram.resize(256, 0);
+    let mut count = 0u32;
+    for v in (0..image.height).step_by(4) {
+        for u in (0..image.width).step_by(4) {
+            histogram[usize::from(value_at(image, u, v))] += 1;
+            count += 1;
+        }
+    }
+    let percentile = |fraction: f64| {
+        let target = (fraction * f64::from(count)).ceil() as u32;
+        let mut seen = 0;
+        histogram
+            .iter()
+            .position(|&n| {
+                seen += n;
+                seen >= target.max(1)
+            })
+            .unwrap_or(255)
+    };
+    let (dark, bright) = (percentile(0.05), percentile(0.95));
+    ((bright - dark) as f64 >= min_contrast).then(|| ((dark + bright) / 2) as u8)
+}
+
+/// The convex hull of `points` sorted by row then column (Andrew's monotone chain), counter-
+/// clockwise in (u, v) without repeating its first point.
+fn convex_hull(points: &[V2], hull: &mut Vec<V2>) {
+    hull.clear();
+    if points.len() < 3 {
+        hull.extend_from_slice(points);
+        return;
+    }
+    let cross = |o: V2, a: V2, b: V2| (a - o).perp(&(b - o));
+    for &p in points {
+        while hull.len() >= 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    let lower = hull.len() + 1;
+    for &p in points.iter().rev().skip(1) {
+        while hull.len() >= lower && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    hull.pop();
+}
+
+/// Four corners from the hull, ordered as a tag's (top-left, top-right, bottom-right,
+/// bottom-left when upright: clockwise on screen); `None` unless they make a quadrilateral
+/// with sides of at least `min_side_px` within a ratio of 3.
+fn quadrilateral(hull: &[V2], min_side_px: f64) -> Option<[V2; 4]> {
+    if hull.len() < 4 {
+        return None;
+    }
+    let (mut a, mut c, mut longest) = (0, 0, 0.0);
+    for i in 0..hull.len() {
+        for j in i + 1..hull.len() {
+            let d = (hull[i] - hull[j]).norm_squared();
+            if d > longest {
+                (a, c, longest) = (i, j, d);
+            }
+        }
+    }
+    let diagonal = hull[c] - hull[a];
+    let side = |p: &V2| diagonal.perp(&(p - hull[a]));
+    let (b, d) = hull.iter().enumerate().fold((0, 0), |(b, d), (i, p)| {
+        (
+            if side(p) > side(&hull[b]) { i } else { b },
+            if side(p) < side(&hull[d]) { i } else { d },
+        )
+    });
+    // `b` lies where the perp product with the diagonal is positive: (a, d, c, b) turns
+    // clockwise on screen (v down), the tag's order.
+    let quad = [hull[a], hull[d], hull[c], hull[b]];
+    // Both far off the diagonal: a quadrilateral, not a sliver.
+    let length = longest.sqrt();
+    if side(&hull[b]) < 0.25 * length * length || side(&hull[d]) > -0.25 * length * length {
+        return None;
+    }
+    let sides = [0, 1, 2, 3].map(|k| (quad[(k + 1) % 4] - quad[k]).norm());
+    let (shortest, longest_side) = sides
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+    if shortest + 1.0 < min_side_px || longest_side > 3.0 * shortest {
+        return None;
+    }
+    Some(quad)
+}
+
+/// A decoded quadrilateral: which marker, its corners in the tag's order (ideal pixels), and
+/// the black and white levels.
+struct Decoded {
+    index: usize,
+    corners_ideal: [V2; 4],
+    bit_errors: u32,
+    black: f64,
+    white: f64,
+}
+
+/// The homography taking the tag's square (corners (−1, −1), (1, −1), (1, 1), (−1, 1): x right,
+/// y down) to `corners`; `None` when they are degenerate.
+fn homography_from_tag(corners: &[V2; 4]) -> Option<Matrix3<f64>> {
+    let source = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SVector::<f64, 8>::zeros();
+    for (k, (&(x, y), p)) in source.iter().zip(corners).enumerate() {
+        let (u, v) = (p.x, p.y);
+        let r = 2 * k;
+        a.row_mut(r)
+            .copy_from_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]);
+        a.row_mut(r + 1)
+            .copy_from_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]);
+        b[r] = u;
+        b[r + 1] = v;
+    }
+    let h = a.lu().solve(&b)?;
+    Some(Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0))
+}
+
+fn apply(h: &Matrix3<f64>, x: f64, y: f64) -> Option<V2> {
+    let p = h * Vector3::new(x, y, 1.0);
+    (p.z.abs() > 1e-12).then(|| V2::new(p.x / p.z, p.y / p.z))
+}
+
+/// The 10 × 10 cells' values at their centres, the tag's square mapped to `corners_ideal`.
+fn sample_cells(
+    image: &RgbImageRef,
+    pixels: &Pixels,
+    corners_ideal: &[V2; 4],
+) -> Option<[[f64; 10]; 10]> {
+    let h = homography_from_tag(corners_ideal)?;
+    let mut cells = [[0.0; 10]; 10];
+    // The black square spans 8 cells over [−1, 1]: a cell is a quarter, the grid ±1.25.
+    let centre = |i: usize| -1.25 + 0.25 * (i as f64 + 0.5);
+    for (row, values) in cells.iter_mut().enumerate() {
+        for (column, value) in values.iter_mut().enumerate() {
+            let ideal = apply(&h, centre(column), centre(row))?;
+            *value = value_bilinear(image, pixels.image(ideal)?)?;
+        }
+    }
+    Some(cells)
+}
+
+/// Reads the quadrilateral (image pixels) as one of `markers`.
+fn decode(
+    image: &RgbImageRef,
+    pixels: &Pixels,
+    quad_px: &[V2; 4],
+    markers: &[FiducialMarker],
+    config: &MarkerConfig,
+) -> Option<Decoded> {
+    let ideal = [
+        pixels.ideal(quad_px[0])?,
+        pixels.ideal(quad_px[1])?,
+        pixels.ideal(quad_px[2])?,
+        pixels.ideal(quad_px[3])?,
+    ];
+    let cells = sample_cells(image, pixels, &ideal)?;
+    let ring = |k: usize, row: usize, column: usize| {
+        (row == k || column == k || row == 9 - k || column == 9 - k)
+            && (k..=9 - k).contains(&row)
+            && (k..=9 - k).contains(&column)
+    };
+    let (mut black, mut white, mut black_n, mut white_n) = (0.0, 0.0, 0.0, 0.0);
+    for (row, values) in cells.iter().enumerate() {
+        for (column, &value) in values.iter().enumerate() {
+            if ring(0, row, column) {
+                white += value;
+                white_n += 1.0;
+            } else if ring(1, row, column) {
+                black += value;
+                black_n += 1.0;
+            }
+        }
+    }
+    let (black, white) = (black / black_n, white / white_n);
+    if white - black < config.min_contrast {
+        return None;
+    }
+    let middle = 0.5 * (black + white);
+    let (mut wrong_black, mut wrong_white) = (0, 0);
+    for (row, values) in cells.iter().enumerate() {
+        for (column, &value) in values.iter().enumerate() {
+            if ring(0, row, column) && value < middle {
+                wrong_white += 1;
+            } else if ring(1, row, column) && value >= middle {
+                wrong_black += 1;
+            }
+        }
+    }
+    // A quadrilateral from a dark blob that is not a tag fails here, before the code.
+    if wrong_black > 0 || wrong_white > 3 {
+        return None;
+    }
+    // The grid read with the tag's top-left at corner `k`: cell (row, column) of the rotated
+    // tag is cell (row', column') of the grid as sampled.
+    let mut best: Option<(usize, usize, u32)> = None;
+    for k in 0..4 {
+        let code = tag36h11::code_from_cells(|row, column| {
+            let (r, c) = match k {
+                0 => (row, column),
+                1 => (column, 9 - row),
+                2 => (9 - row, 9 - column),
+                _ => (9 - column, row),
+            };
+            cells[r][c] >= middle
+        });
+        for (index, marker) in markers.iter().enumerate() {
+            let Some(&expected) = TAG36H11_CODES.get(marker.id) else {
+                continue;
+            };
+            let errors = (code ^ expected).count_ones();
+            if best.is_none_or(|(_, _, e)| errors < e) {
+                best = Some((index, k, errors));
+            }
+        }
+    }
+    let (index, k, bit_errors) = best?;
+    (bit_errors <= config.max_bit_errors).then(|| Decoded {
+        index,
+        corners_ideal: [0, 1, 2, 3].map(|j| ideal[(j + k) % 4]),
+        bit_errors,
+        black,
+        white,
+    })
+}
+
+/// The corners to sub-pixel from profiles across the sides (module docs, step 5), in image
+/// pixels, in the tag's order.
+fn refine_corners(
+    image: &RgbImageRef,
+    pixels: &Pixels,
+    decoded: &Decoded,
+    edge_points: &mut Vec<V2>,
+) -> Option<[V2; 4]> {
+    let mut corners = decoded.corners_ideal;
+    for _pass in 0..2 {
+        let centre = corners.iter().sum::<V2>() / 4.0;
+        let mut lines = [(V2::zeros(), V2::zeros()); 4];
+        for (side, line) in lines.iter_mut().enumerate() {
+            let (from, to) = (corners[side], corners[(side + 1) % 4]);
+            *line = side_line(image, pixels, decoded, from, to, centre, edge_points)?;
+        }
+        let mut refined = corners;
+        for (k, corner) in refined.iter_mut().enumerate() {
+            // Corner k joins side k − 1 (ending there) and side k (starting there).
+            *corner = intersect(lines[(k + 3) % 4], lines[k])?;
+        }
+        // A tag is a few cells across: a corner that moves by a cell was not this one.
+        let cell = (corners[2] - corners[0]).norm() / (8.0 * std::f64::consts::SQRT_2);
+        if refined
+            .iter()
+            .zip(&corners)
+            .any(|(a, b)| (a - b).norm() > cell.max(1.5))
+        {
+            return None;
+        }
+        corners = refined;
+    }
+    Some([
+        pixels.image(corners[0])?,
+        pixels.image(corners[1])?,
+        pixels.image(corners[2])?,
+        pixels.image(corners[3])?,
+    ])
+}
+
+/// The line (a point and a unit direction, ideal pixels) of the side from `from` to `to`
+/// (ideal pixels), fitted through edge points found across it.
+fn side_line(
+    image: &RgbImageRef,
+    pixels: &Pixels,
+    decoded: &Decoded,
+    from: V2,
+    to: V2,
+    centre: V2,
+    edge_points: &mut Vec<V2>,
+) -> Option<(V2, V2)> {
+    let length = (to - from).norm();
+    let cell = length / 8.0;
+    // Profiles reach across the black ring inside and the white ring outside, no further.
+    let reach = (0.7 * cell).min(3.0);
+    if reach < 1.0 {
+        return None;
+    }
+    let contrast = decoded.white - decoded.black;
+    // Away from the corners by more than a profile's reach.
+    let margin = (reach + 1.0) / length;
+    let samples = (length * (1.0 - 2.0 * margin)).floor().max(0.0) as usize;
+    edge_points.clear();
+    const STEP_PX: f64 = 0.25;
+    let steps = (2.0 * reach / STEP_PX).round() as usize;
+    for i in 0..samples {
+        let t = margin + (1.0 - 2.0 * margin) * (i as f64 + 0.5) / samples as f64;
+        let on_side = from + (to - from) * t;
+        let near = from + (to - from) * (t + 0.5 / length);
+        let (Some(at), Some(ahead)) = (pixels.image(on_side), pixels.image(near)) else {
+            continue;
+        };
+        let Some(direction) = (ahead - at).try_normalize(1e-12) else {
+            continue;
+        };
+        let mut normal = V2::new(-direction.y, direction.x);
+        let Some(inside) = pixels.image(centre) else {
+            continue;
+        };
+        if normal.dot(&(at - inside)) < 0.0 {
+            normal = -normal;
+        }
+        // ∫ n ds over [−reach, reach] of the value normalised 0 (black, inside) to 1 (white,
+        // outside) is reach − s_edge for a step at s_edge (trapezoid rule).
+        let mut integral = 0.0;
+        let mut ok = true;
+        for k in 0..=steps {
+            let s = -reach + STEP_PX * k as f64;
+            let Some(value) = value_bilinear(image, at + normal * s) else {
+                ok = false;
+                break;
+            };
+            let weight = if k == 0 || k == steps { 0.5 } else { 1.0 };
+            integral += weight * STEP_PX * (value - decoded.black) / contrast;
+        }
+        let s_edge = reach - integral;
+        if ok && s_edge.abs() < reach - 0.5 {
+            if let Some(ideal) = pixels.ideal(at + normal * s_edge) {
+                edge_points.push(ideal);
+            }
+        }
+    }
+    let mut line = fit_line(edge_points)?;
+    // Second pass without the outliers.
+    let residuals: Vec<f64> = edge_points
+        .iter()
+        .map(|p| (p - line.0).perp(&line.1).abs())
+        .collect();
+    let rms = (residuals.iter().map(|r| r * r).sum::<f64>() / residuals.len() as f64).sqrt();
+    let keep = (3.0 * rms).max(0.2);
+    let mut kept = 0;
+    for i in 0..edge_points.len() {
+        if residuals[i] <= keep {
+            edge_points[kept] = edge_points[i];
+            kept += 1;
+        }
+    }
+    edge_points.truncate(kept);
+    if kept * 2 >= residuals.len() {
+        line = fit_line(edge_points)?;
+    }
+    Some(line)
+}
+
+/// The total-least-squares line through `points`: its centroid and unit direction.
+fn fit_line(points: &[V2]) -> Option<(V2, V2)> {
+    if points.len() < 4 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = points.iter().sum::<V2>() / n;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let d = p - mean;
+        sxx += d.x * d.x;
+        sxy += d.x * d.y;
+        syy += d.y * d.y;
+    }
+    // The principal axis of the scatter.
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    Some((mean, V2::new(angle.cos(), angle.sin())))
+}
+
+/// Where two lines (point, unit direction) cross; `None` when nearly parallel.
+fn intersect((p, d): (V2, V2), (q, e): (V2, V2)) -> Option<V2> {
+    let denominator = d.perp(&e);
+    if denominator.abs() < 1e-6 {
+        return None;
+    }
+    let t = (q - p).perp(&e) / denominator;
+    Some(p + d * t)
+}
