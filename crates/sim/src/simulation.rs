@@ -532,7 +532,8 @@ impl Simulation {
                     // vehicle has settled on the deck or failed to.
                     self.cut_ns = Some(time_ns);
                     self.touchdown = Some(TouchdownReport::at(&truth));
-                    self.world.cut_motors();
+                    self.world
+                        .cut_motors(time_ns, self.scenario.touchdown.spool_down_s);
                     let settle_ticks = (SETTLE_TIMEOUT_S * 1e9 / self.step_ns as f64).ceil() as u64;
                     self.last_tick = self.last_tick.max(self.tick + settle_ticks + 1);
                 }

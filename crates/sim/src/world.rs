@@ -166,6 +166,9 @@ pub(crate) struct World {
     deck_half_size_m: Vector2<f64>,
     /// The motors have been cut: the rotors spin down (or, ideal, stop) and nothing steers.
     motors_cut: bool,
+    /// The spool-down after the cut: its end (ns), the thrust at the cut (N) and how long it
+    /// lasts (ns); until its end the autopilot holds the vehicle level on a falling thrust.
+    spool_down: Option<(u64, f64, u64)>,
     /// The deck's state at the last instant asked for (the step and the truth of one instant
     /// share it: an irregular sea costs a microsecond to evaluate).
     deck_cache: Cell<Option<(u64, DeckState)>>,
@@ -243,6 +246,7 @@ impl World {
             windy: scenario.wind.is_some(),
             deck_half_size_m: scenario.target.deck_size_m * 0.5,
             motors_cut: false,
+            spool_down: None,
             deck_cache: Cell::new(None),
             near_deck: Cell::new(gear_may_reach(
                 &scenario.vehicle.landing_gear,
@@ -255,9 +259,31 @@ impl World {
         })
     }
 
-    /// Cuts the motors for the rest of the run.
-    pub(crate) fn cut_motors(&mut self) {
+    /// Cuts the motors at `time_ns` for the rest of the run, spooling them down over
+    /// `spool_down_s` (0: at once).
+    pub(crate) fn cut_motors(&mut self, time_ns: u64, spool_down_s: f64) {
         self.motors_cut = true;
+        let duration_ns = (spool_down_s * 1e9).round() as u64;
+        if duration_ns > 0 {
+            self.spool_down = Some((time_ns + duration_ns, self.setpoint.thrust_n, duration_ns));
+        }
+    }
+
+    /// The level attitude at the held heading and the thrust of the spool-down at `time_ns`,
+    /// while it lasts.
+    fn spooling_setpoint(&self, time_ns: u64) -> Option<AttitudeThrustSetpoint> {
+        let (end_ns, thrust_at_cut_n, duration_ns) = self.spool_down?;
+        if time_ns >= end_ns {
+            return None;
+        }
+        let remaining = (end_ns - time_ns) as f64 / duration_ns as f64;
+        let level = self
+            .autopilot
+            .setpoint_from_acceleration(&Vector3::zeros(), &self.heading);
+        Some(AttitudeThrustSetpoint {
+            thrust_n: thrust_at_cut_n * remaining,
+            ..level
+        })
     }
 
     /// Half the deck's length and width (m).
@@ -404,7 +430,11 @@ impl World {
             None => None,
         };
         self.quadrotor.set_surroundings(wind, surface);
-        if self.motors_cut {
+        if let Some(spooling) = self.motors_cut.then(|| self.spooling_setpoint(time_ns)).flatten()
+        {
+            self.setpoint = spooling;
+            self.ideal_attitude = spooling.attitude.world_from_body();
+        } else if self.motors_cut {
             match self.actuation {
                 // The rotors spin down with their lag.
                 Actuation::Rotors => self
@@ -464,6 +494,42 @@ mod tests {
             world.step(step * step_ns);
         }
         (world.body().velocity_in_world_mps - start).norm()
+    }
+
+    #[test]
+    fn the_spool_down_levels_the_vehicle_on_a_falling_thrust() {
+        let scenario = Scenario::from_toml(
+            include_str!("../../../scenarios/patrol-ss4.toml"),
+            "patrol-ss4",
+            &[],
+        )
+        .unwrap();
+        let mut world = World::new(&scenario, build_deck(&scenario).unwrap()).unwrap();
+        let tilt_deg = |world: &World| {
+            let body_z = world.body().world_from_body * Vector3::z();
+            body_z.angle(&Vector3::z()).to_degrees()
+        };
+        // Trimmed against 13 m/s of relative wind: leaning well over.
+        let leaning_deg = tilt_deg(&world);
+        assert!(leaning_deg > 15.0, "{leaning_deg}°");
+        let thrust_at_cut_n = world.setpoint().thrust_n;
+        let step_ns = scenario.rates.physics_step_ns();
+        world.cut_motors(0, 0.5);
+        let mut time_ns = 0;
+        while time_ns < 250_000_000 {
+            world.step(time_ns);
+            time_ns += step_ns;
+        }
+        let halfway = *world.setpoint();
+        assert!((halfway.thrust_n - 0.5 * thrust_at_cut_n).abs() < 0.01 * thrust_at_cut_n);
+        assert!(tilt_deg(&world) < 0.3 * leaning_deg, "{}°", tilt_deg(&world));
+        while time_ns < 600_000_000 {
+            world.step(time_ns);
+            time_ns += step_ns;
+        }
+        // Spooled down: the rotors stopped, as after an instant cut.
+        let thrust_n: f64 = world.quadrotor.rotor_thrusts_n().iter().sum();
+        assert!(thrust_n < 0.05 * thrust_at_cut_n, "{thrust_n} N");
     }
 
     #[test]

@@ -9,6 +9,8 @@
 //! contact_window_s = 0.1
 //! contact_jolt_mps2 = 3.0
 //! hard_contact_mps = 2.5       # a first contact faster than this along the deck's normal is hard
+//! spool_down_s = 0.0           # at the cut, the autopilot levels the vehicle while its thrust
+//!                              # ramps to zero over this long (0: the motors stop at once)
 //! ```
 //!
 //! `cut = "contact"` is the default: the law flies on down until the landing gear meets the
@@ -38,6 +40,7 @@ pub(crate) struct RawTouchdown {
     contact_window_s: Option<f64>,
     contact_jolt_mps2: Option<f64>,
     hard_contact_mps: f64,
+    spool_down_s: f64,
     max_vertical_speed_mps: f64,
     max_horizontal_speed_mps: f64,
     max_lateral_error_m: f64,
@@ -56,6 +59,8 @@ impl Default for RawTouchdown {
             contact_jolt_mps2: None,
             // A 1.5 kg multirotor's legs take a drop from about 0.3 m (2.4 m/s).
             hard_contact_mps: 2.5,
+            // The paper's cut: the motors stop at once.
+            spool_down_s: 0.0,
             max_vertical_speed_mps: 0.1,
             max_horizontal_speed_mps: 0.1,
             max_lateral_error_m: 0.05,
@@ -81,6 +86,12 @@ pub struct TouchdownSpec {
     pub contact: Option<ContactDetection>,
     /// A first contact faster than this along the deck normal is a hard contact (m/s).
     pub hard_contact_mps: f64,
+    /// After the cut, the autopilot holds the vehicle level while the thrust ramps down to zero
+    /// over this long (s), as ArduPilot's spool-down to ground idle does (`MOT_SPOOL_TIME`,
+    /// 0.5 s by default); 0: the motors stop at once (the rotors spin down with their lag).
+    /// A vehicle that touched down leaning into a strong wind then settles onto its feet
+    /// instead of falling back off its windward ones.
+    pub spool_down_s: f64,
 }
 
 /// The cut height (m), below the start height `initial_height_m`, the cut policy and the
@@ -146,6 +157,14 @@ pub(crate) fn validate(
         100.0,
         "[0.01, 100] m/s",
     )?;
+    let spool_down_s = check(
+        origin,
+        "touchdown.spool_down_s",
+        t.spool_down_s,
+        0.0,
+        10.0,
+        "[0, 10] s",
+    )?;
     if d_cut_m >= initial_height_m {
         return Err(invalid(
             origin,
@@ -188,6 +207,7 @@ pub(crate) fn validate(
         TouchdownSpec {
             contact,
             hard_contact_mps,
+            spool_down_s,
         },
         limits,
     ))
