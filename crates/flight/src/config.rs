@@ -183,6 +183,62 @@ pub struct SeaLaw {
     pub deck_feedforward: bool,
     /// The commit and the final descent.
     pub commit: Commit,
+    /// The most the vertical loop's velocity gain `k3/d` may reach (1/s): below the height
+    /// `k3 / max_vertical_gain_per_s` the law's `k3` is scaled down with the measured height.
+    /// The flow is the velocity over the height, so a fixed `k3` stiffens the vertical loop as
+    /// `1/d`; with the camera's latency it goes unstable near the deck (measured on
+    /// `sea-state-4`: an oscillation growing below 0.37 m at `k3/d` = 80/s, none at 64/s).
+    pub max_vertical_gain_per_s: f64,
+}
+
+impl SeaLaw {
+    /// Checks the vertical gain's cap, named by its scenario key.
+    pub fn validate_gain_cap(&self) -> Result<(), OutOfRange> {
+        check_range(
+            "controller.max_vertical_gain_per_s",
+            self.max_vertical_gain_per_s,
+            0.1,
+            1e6,
+            "[0.1, 10⁶] 1/s",
+        )?;
+        Ok(())
+    }
+
+    /// The vertical gain `k3` (m/s) at the measured height `height_m` (m): `k3` capped so that
+    /// `k3/d` stays within [`SeaLaw::max_vertical_gain_per_s`]; `k3` without a height.
+    pub fn vertical_gain_mps(&self, k3_mps: f64, height_m: Option<f64>) -> f64 {
+        match height_m {
+            Some(d) if d.is_finite() && d > 0.0 => k3_mps.min(self.max_vertical_gain_per_s * d),
+            _ => k3_mps,
+        }
+    }
+}
+
+#[cfg(test)]
+mod sea_law_tests {
+    use super::*;
+
+    #[test]
+    fn the_vertical_gain_is_capped_near_the_deck_only() {
+        let law = SeaLaw::default();
+        let cap = law.max_vertical_gain_per_s;
+        // k3 = 30 m/s: the cap binds below 30 / 50 = 0.6 m.
+        assert_eq!(law.vertical_gain_mps(30.0, Some(2.0)), 30.0);
+        assert_eq!(law.vertical_gain_mps(30.0, Some(0.6)), 30.0);
+        assert!((law.vertical_gain_mps(30.0, Some(0.2)) - cap * 0.2).abs() < 1e-12);
+        assert_eq!(law.vertical_gain_mps(30.0, None), 30.0);
+        assert_eq!(law.vertical_gain_mps(30.0, Some(f64::NAN)), 30.0);
+        let bad = SeaLaw {
+            max_vertical_gain_per_s: 0.0,
+            ..SeaLaw::default()
+        };
+        assert!(
+            bad.validate_gain_cap()
+                .unwrap_err()
+                .to_string()
+                .contains("controller.max_vertical_gain_per_s")
+        );
+    }
 }
 
 impl Default for SeaLaw {
@@ -192,6 +248,8 @@ impl Default for SeaLaw {
             deck: Default::default(),
             deck_feedforward: true,
             commit: Commit::default(),
+            // Below the 80/s that oscillated, with room for a longer latency.
+            max_vertical_gain_per_s: 50.0,
         }
     }
 }
@@ -348,6 +406,7 @@ impl FlightConfig {
             sea.observer.validate()?;
             sea.deck.validate()?;
             sea.commit.validate()?;
+            sea.validate_gain_cap()?;
         }
         if let Some(contact) = &self.contact_touchdown {
             contact.validate()?;

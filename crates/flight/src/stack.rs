@@ -447,8 +447,12 @@ impl FlightStack {
                             &mut self.events,
                         );
                         let mu = r.inverse_transform_vector(&sea.estimated_mu_in_world(now_ns));
+                        let k3 = sea
+                            .law
+                            .vertical_gain_mps(self.config.gains.k3_mps, m.height_m);
                         (
-                            self.controller.command(&m, w_d, &mu),
+                            self.controller
+                                .command_with_vertical_gain(&m, w_d, k3, &mu),
                             sea.observer.estimate_in_world_mps2(),
                         )
                     }

@@ -138,12 +138,29 @@ impl LandingController {
         w_d_per_s: f64,
         estimated_mu_in_body_mps2: &Vector3<f64>,
     ) -> Vector3<f64> {
+        self.command_with_vertical_gain(
+            measurement,
+            w_d_per_s,
+            self.gains.k3_mps,
+            estimated_mu_in_body_mps2,
+        )
+    }
+
+    /// [`LandingController::command`] with the vertical gain `k3_mps` in place of the gains'
+    /// (the flight stack schedules it with the height).
+    pub fn command_with_vertical_gain(
+        &self,
+        measurement: &VisualMeasurement,
+        w_d_per_s: f64,
+        k3_mps: f64,
+        estimated_mu_in_body_mps2: &Vector3<f64>,
+    ) -> Vector3<f64> {
         let g = &self.gains;
         let eta = measurement.deck_normal_in_body.into_inner();
         let w = &measurement.flow_w_per_s;
         let q = &measurement.centroid_q;
         let tangential = Matrix3::identity() - eta * eta.transpose();
-        -(tangential * (w * g.k2_s - q)) * g.k1_mps2 + eta * (g.k3_mps * (w_d_per_s - eta.dot(w)))
+        -(tangential * (w * g.k2_s - q)) * g.k1_mps2 + eta * (k3_mps * (w_d_per_s - eta.dot(w)))
             - estimated_mu_in_body_mps2
     }
 }

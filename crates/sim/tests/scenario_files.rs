@@ -197,6 +197,21 @@ fn other_bad_values_name_their_keys() {
         ),
         (
             "name = \"x\"\n",
+            &["controller.max_vertical_gain_per_s=0"],
+            "`controller.max_vertical_gain_per_s`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["touchdown.spool_down_s=-1"],
+            "`touchdown.spool_down_s`",
+        ),
+        (
+            "name = \"x\"\n",
+            &["initial.trim=1"],
+            "initial.trim",
+        ),
+        (
+            "name = \"x\"\n",
             &[
                 "measurement.source=\"camera\"",
                 "measurement.estimator=\"annulus\"",

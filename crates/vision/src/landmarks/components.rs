@@ -13,12 +13,12 @@ pub(super) fn find_root(parent: &mut [usize], mut i: usize) -> usize {
     i
 }
 
-/// Run-length encodes the mask that `fill_row` makes of each RGB row (the red test, the
-/// markers' dark test) and unions 8-connected runs of adjacent rows. The lower index always
+/// Run-length encodes the mask that `fill_row` makes of each RGB row (given its index: the red
+/// test, the markers' dark test) and unions 8-connected runs of adjacent rows. The lower index always
 /// becomes the root, so a component's root is its first run in raster order.
 pub(super) fn label_runs(
     image: &RgbImageRef,
-    fill_row: impl Fn(&[u8], &mut [u8]),
+    fill_row: impl Fn(usize, &[u8], &mut [u8]),
     mask_row: &mut Vec<u8>,
     runs: &mut Vec<Run>,
     row_first: &mut Vec<usize>,
@@ -35,7 +35,7 @@ pub(super) fn label_runs(
         // The mask's 16-bit min/max need SSE4.1 at least: on the wide vector unit.
         crate::simd::with_wide_vectors(
             #[inline(always)]
-            || fill_row(row, mask_row),
+            || fill_row(v, row, mask_row),
         );
         let first = runs.len();
         row_first.push(first);

@@ -3,10 +3,12 @@
 //! square still fits in the view.
 //!
 //! # Method
-//! 1. **Dark mask.** A pixel is dark when its largest channel (the HSV value) is below a
-//!    threshold halfway between the frame's dark and bright levels (the 5th and 95th
-//!    percentiles of every fourth pixel of every fourth row): a tag's black cells are dark; its
-//!    white cells, its white ring and the red square around it are bright.
+//! 1. **Dark mask.** A pixel is dark when its largest channel (the HSV value) is below a local
+//!    threshold: halfway between the least and the largest value over the 3 × 3 tiles of 8 × 8
+//!    pixels around it, where they differ by at least `min_contrast` (elsewhere nothing is
+//!    dark: a uniform patch of deck holds no tag). A tag's black cells are dark; its white
+//!    cells, its white ring and the red square around it are bright. (A threshold for the whole
+//!    frame fails where the target is a small part of it.)
 //! 2. **Components.** The dark runs joined into 8-connected components (union–find over runs,
 //!    as for the red square). A tag's black ring, with the black data cells that touch it, is one
 //!    component; components too small for `min_side_px` or touching the image border are
@@ -79,7 +81,8 @@ pub struct MarkerScratch {
     runs: Vec<Run>,
     row_first: Vec<usize>,
     parent: Vec<usize>,
-    histogram: Vec<u32>,
+    tile_thresholds: Vec<u8>,
+    tile_extremes: Vec<(u8, u8)>,
     bounds: Vec<Bounds>,
     candidate_of_root: Vec<usize>,
     row_ends: Vec<Vec<V2>>,
@@ -161,10 +164,6 @@ pub fn detect_markers(
     if markers.is_empty() || w < 3 || h < 3 || image.pixels.len() != 3 * w * h {
         return;
     }
-    let Some(threshold) = dark_threshold(image, config.min_contrast, &mut scratch.histogram)
-    else {
-        return;
-    };
     let MarkerScratch {
         mask_row,
         runs,
@@ -175,14 +174,26 @@ pub fn detect_markers(
         row_ends,
         hull,
         edge_points,
-        ..
+        tile_thresholds,
+        tile_extremes,
     } = scratch;
+    let tiles_across = tile_thresholds_of(image, config.min_contrast, tile_extremes, tile_thresholds);
+    if tile_thresholds.iter().all(|&t| t == 0) {
+        return;
+    }
+    let thresholds = &*tile_thresholds;
     label_runs(
         image,
         #[inline(always)]
-        |row, mask| {
-            for (m, p) in mask.iter_mut().zip(row.chunks_exact(3)) {
-                *m = u8::from(p[0].max(p[1]).max(p[2]) < threshold);
+        |v, row, mask| {
+            let tile_row = &thresholds[(v / TILE_PX) * tiles_across..][..tiles_across];
+            for (tile, (mask, pixels)) in tile_row
+                .iter()
+                .zip(mask.chunks_mut(TILE_PX).zip(row.chunks(3 * TILE_PX)))
+            {
+                for (m, p) in mask.iter_mut().zip(pixels.chunks_exact(3)) {
+                    *m = u8::from(p[0].max(p[1]).max(p[2]) < *tile);
+                }
             }
         },
         mask_row,
@@ -272,32 +283,48 @@ pub fn detect_markers(
     }
 }
 
-/// The dark test's threshold: halfway between the 5th and 95th percentiles of the largest
-/// channel over a sparse grid of pixels; `None` when they are less than `min_contrast` apart
-/// (nothing in the frame could be a tag).
-fn dark_threshold(image: &RgbImageRef, min_contrast: f64, histogram: &mut Vec<u32>) -> Option<u8> {
-    histogram.clear();
-    histogram.resize(256, 0);
-    let mut count = 0u32;
-    for v in (0..image.height).step_by(4) {
-        for u in (0..image.width).step_by(4) {
-            histogram[usize::from(value_at(image, u, v))] += 1;
-            count += 1;
+/// Tile side of the local threshold (px).
+const TILE_PX: usize = 8;
+
+/// Each tile's threshold (module docs, step 1; 0 where nothing is dark) into `thresholds`, row
+/// by row; returns the tiles across.
+fn tile_thresholds_of(
+    image: &RgbImageRef,
+    min_contrast: f64,
+    extremes: &mut Vec<(u8, u8)>,
+    thresholds: &mut Vec<u8>,
+) -> usize {
+    let (across, down) = (image.width.div_ceil(TILE_PX), image.height.div_ceil(TILE_PX));
+    extremes.clear();
+    extremes.resize(across * down, (u8::MAX, 0));
+    for (v, row) in image.pixels.chunks_exact(3 * image.width).enumerate() {
+        let tiles = &mut extremes[(v / TILE_PX) * across..][..across];
+        for (tile, pixels) in tiles.iter_mut().zip(row.chunks(3 * TILE_PX)) {
+            for p in pixels.chunks_exact(3) {
+                let value = p[0].max(p[1]).max(p[2]);
+                tile.0 = tile.0.min(value);
+                tile.1 = tile.1.max(value);
+            }
         }
     }
-    let percentile = |fraction: f64| {
-        let target = (fraction * f64::from(count)).ceil() as u32;
-        let mut seen = 0;
-        histogram
-            .iter()
-            .position(|&n| {
-                seen += n;
-                seen >= target.max(1)
-            })
-            .unwrap_or(255)
-    };
-    let (dark, bright) = (percentile(0.05), percentile(0.95));
-    ((bright - dark) as f64 >= min_contrast).then(|| ((dark + bright) / 2) as u8)
+    thresholds.clear();
+    thresholds.resize(across * down, 0);
+    for ty in 0..down {
+        for tx in 0..across {
+            let (mut low, mut high) = (u8::MAX, 0u8);
+            for ny in ty.saturating_sub(1)..(ty + 2).min(down) {
+                for nx in tx.saturating_sub(1)..(tx + 2).min(across) {
+                    let (l, h) = extremes[ny * across + nx];
+                    low = low.min(l);
+                    high = high.max(h);
+                }
+            }
+            if f64::from(high) - f64::from(low) >= min_contrast {
+                thresholds[ty * across + tx] = ((u16::from(low) + u16::from(high)) / 2) as u8;
+            }
+        }
+    }
+    across
 }
 
 /// The convex hull of `points` sorted by row then column (Andrew's monotone chain), counter-
@@ -402,20 +429,22 @@ fn apply(h: &Matrix3<f64>, x: f64, y: f64) -> Option<V2> {
     (p.z.abs() > 1e-12).then(|| V2::new(p.x / p.z, p.y / p.z))
 }
 
-/// The 10 × 10 cells' values at their centres, the tag's square mapped to `corners_ideal`.
+/// The 10 × 10 cells' values at their centres, the tag's square mapped to `corners_ideal`;
+/// `None` for a cell outside the image (or the lens model).
 fn sample_cells(
     image: &RgbImageRef,
     pixels: &Pixels,
     corners_ideal: &[V2; 4],
-) -> Option<[[f64; 10]; 10]> {
+) -> Option<[[Option<f64>; 10]; 10]> {
     let h = homography_from_tag(corners_ideal)?;
-    let mut cells = [[0.0; 10]; 10];
+    let mut cells = [[None; 10]; 10];
     // The black square spans 8 cells over [−1, 1]: a cell is a quarter, the grid ±1.25.
     let centre = |i: usize| -1.25 + 0.25 * (i as f64 + 0.5);
     for (row, values) in cells.iter_mut().enumerate() {
         for (column, value) in values.iter_mut().enumerate() {
-            let ideal = apply(&h, centre(column), centre(row))?;
-            *value = value_bilinear(image, pixels.image(ideal)?)?;
+            *value = apply(&h, centre(column), centre(row))
+                .and_then(|ideal| pixels.image(ideal))
+                .and_then(|pixel| value_bilinear(image, pixel));
         }
     }
     Some(cells)
@@ -435,7 +464,26 @@ fn decode(
         pixels.ideal(quad_px[2])?,
         pixels.ideal(quad_px[3])?,
     ];
-    let cells = sample_cells(image, pixels, &ideal)?;
+    let sampled = sample_cells(image, pixels, &ideal)?;
+    // The white ring may reach beyond the image; the black square must be inside.
+    let mut cells = [[0.0; 10]; 10];
+    let mut white_seen = 0;
+    for (row, values) in sampled.iter().enumerate() {
+        for (column, value) in values.iter().enumerate() {
+            match value {
+                Some(v) => cells[row][column] = *v,
+                None if (1..9).contains(&row) && (1..9).contains(&column) => return None,
+                None => {}
+            }
+            if value.is_some() && !((1..9).contains(&row) && (1..9).contains(&column)) {
+                white_seen += 1;
+            }
+        }
+    }
+    // A third of the white ring at least, for its level.
+    if white_seen < 12 {
+        return None;
+    }
     let ring = |k: usize, row: usize, column: usize| {
         (row == k || column == k || row == 9 - k || column == 9 - k)
             && (k..=9 - k).contains(&row)
@@ -445,6 +493,9 @@ fn decode(
     for (row, values) in cells.iter().enumerate() {
         for (column, &value) in values.iter().enumerate() {
             if ring(0, row, column) {
+                if sampled[row][column].is_none() {
+                    continue;
+                }
                 white += value;
                 white_n += 1.0;
             } else if ring(1, row, column) {
@@ -461,7 +512,7 @@ fn decode(
     let (mut wrong_black, mut wrong_white) = (0, 0);
     for (row, values) in cells.iter().enumerate() {
         for (column, &value) in values.iter().enumerate() {
-            if ring(0, row, column) && value < middle {
+            if ring(0, row, column) && sampled[row][column].is_some() && value < middle {
                 wrong_white += 1;
             } else if ring(1, row, column) && value >= middle {
                 wrong_black += 1;

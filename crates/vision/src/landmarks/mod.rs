@@ -289,7 +289,7 @@ pub fn detect_red_square_through(
     label_runs(
         image,
         #[inline(always)]
-        |row, mask| test.fill_row(row, mask),
+        |_, row, mask| test.fill_row(row, mask),
         mask_row,
         runs,
         row_first,

@@ -31,6 +31,7 @@ pub(crate) struct RawController {
     calm_timeout_s: f64,
     final_w_d_per_s: f64,
     w_d_ramp_s: f64,
+    max_vertical_gain_per_s: f64,
 }
 
 impl Default for RawController {
@@ -55,6 +56,7 @@ impl Default for RawController {
             calm_timeout_s: c.timeout_s,
             final_w_d_per_s: c.final_w_d_per_s,
             w_d_ramp_s: c.ramp_s,
+            max_vertical_gain_per_s: sea.max_vertical_gain_per_s,
         }
     }
 }
@@ -90,11 +92,14 @@ pub(crate) fn validate(
                     final_w_d_per_s: c.final_w_d_per_s,
                     ramp_s: c.w_d_ramp_s,
                 },
+                max_vertical_gain_per_s: c.max_vertical_gain_per_s,
             };
             sea.observer
                 .validate()
                 .map_err(|e| out_of_range(origin, e))?;
             sea.commit.validate().map_err(|e| out_of_range(origin, e))?;
+            sea.validate_gain_cap()
+                .map_err(|e| out_of_range(origin, e))?;
             Law::Sea(sea)
         }
         other => {
