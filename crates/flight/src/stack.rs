@@ -401,8 +401,12 @@ impl FlightStack {
                         detector.on_height(cut_height);
                     }
                     // The push of the final descent's flow, not of this tick's: at its start the
-                    // ramped flow is still near zero.
-                    let push = self.config.gains.k3_mps * sea.law.commit.final_w_d_per_s;
+                    // ramped flow is still near zero. Its gain is the one at the measured height,
+                    // capped near the deck as the law's is (at contact: the camera's height).
+                    let k3 = sea
+                        .law
+                        .vertical_gain_mps(self.config.gains.k3_mps, cut_height);
+                    let push = k3 * sea.law.commit.final_w_d_per_s;
                     detector.set_residual_floor(0.5 * push);
                 }
             }
