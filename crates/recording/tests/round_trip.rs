@@ -51,6 +51,8 @@ fn meta() -> RecordingMeta {
             square_side_m: 0.7,
             deck_normal: DeckNormalSource::IMAGE,
             deck_flow_radius_m: Some(2.7),
+            // Not the default: the round trip must keep it.
+            markers: true,
         }),
     }
 }
