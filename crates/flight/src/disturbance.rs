@@ -201,9 +201,8 @@ impl DisturbanceObserver {
         let body_down_in_world = attitude.transform_vector(&Vector3::z());
         // Within 84° of level; beyond, the vertical balance says nothing of the thrust.
         let cos_tilt = body_down_in_world.z.max(0.1);
-        let thrust_down_mps2 = measured_in_world_mps2.z
-            - GRAVITY_MPS2
-            - self.estimate_in_world_mps2.z;
+        let thrust_down_mps2 =
+            measured_in_world_mps2.z - GRAVITY_MPS2 - self.estimate_in_world_mps2.z;
         body_down_in_world * (thrust_down_mps2 / cos_tilt) + Vector3::z() * GRAVITY_MPS2
     }
 }
@@ -263,14 +262,31 @@ mod tests {
         let mut observer = DisturbanceObserver::new(DisturbanceObserverConfig::default());
         let force = Vector3::new(2.0, -1.0, -1.3);
         let sets_in_s = 0.5;
-        let disturbance = |t: f64| if t < sets_in_s { Vector3::zeros() } else { force };
+        let disturbance = |t: f64| {
+            if t < sets_in_s {
+                Vector3::zeros()
+            } else {
+                force
+            }
+        };
         // A command that swings by 1 m/s² at 1 Hz: the lag model takes it out. The vehicle
         // starts flying it steadily, undisturbed.
         let command = |t: f64| Vector3::new((std::f64::consts::TAU * t).sin(), 0.0, 0.2);
         let mut realised = command(0.0);
         let sets_in_ms = (sets_in_s * 1e3) as u64;
-        run(&mut observer, 1, sets_in_ms, command, disturbance, &mut realised);
-        assert_relative_eq!(observer.estimate_in_world_mps2(), Vector3::zeros(), epsilon = 1e-3);
+        run(
+            &mut observer,
+            1,
+            sets_in_ms,
+            command,
+            disturbance,
+            &mut realised,
+        );
+        assert_relative_eq!(
+            observer.estimate_in_world_mps2(),
+            Vector3::zeros(),
+            epsilon = 1e-3
+        );
         let tau_ms = (observer.config.time_constant_s * 1e3).round() as u64;
         run(
             &mut observer,

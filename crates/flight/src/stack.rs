@@ -455,8 +455,7 @@ impl FlightStack {
                             .law
                             .vertical_gain_mps(self.config.gains.k3_mps, m.height_m);
                         (
-                            self.controller
-                                .command_with_vertical_gain(&m, w_d, k3, &mu),
+                            self.controller.command_with_vertical_gain(&m, w_d, k3, &mu),
                             sea.observer.estimate_in_world_mps2(),
                         )
                     }

@@ -131,11 +131,10 @@ fn steady_flight(
     let mut world_from_body = body.world_from_body;
     let mut setpoint = autopilot.setpoint_from_acceleration(&Vector3::zeros(), heading);
     for _ in 0..20 {
-        let drag_in_world_n = world_from_body.transform_vector(
-            &vehicle
-                .drag
-                .force_in_body_n(&world_from_body.inverse_transform_vector(&air_relative_in_world)),
-        );
+        let drag_in_world_n =
+            world_from_body.transform_vector(&vehicle.drag.force_in_body_n(
+                &world_from_body.inverse_transform_vector(&air_relative_in_world),
+            ));
         let push_mps2 = (drag_in_world_n + scenario.disturbance_force_in_world_n) / vehicle.mass_kg;
         setpoint = autopilot.setpoint_from_acceleration(&-push_mps2, heading);
         world_from_body = setpoint.attitude.world_from_body();
@@ -214,7 +213,8 @@ impl World {
                 scenario,
                 &heading,
                 &body,
-                &air.as_ref().map_or_else(Vector3::zeros, Air::wind_in_world_mps),
+                &air.as_ref()
+                    .map_or_else(Vector3::zeros, Air::wind_in_world_mps),
             )
         } else {
             None
@@ -430,7 +430,10 @@ impl World {
             None => None,
         };
         self.quadrotor.set_surroundings(wind, surface);
-        if let Some(spooling) = self.motors_cut.then(|| self.spooling_setpoint(time_ns)).flatten()
+        if let Some(spooling) = self
+            .motors_cut
+            .then(|| self.spooling_setpoint(time_ns))
+            .flatten()
         {
             self.setpoint = spooling;
             self.ideal_attitude = spooling.attitude.world_from_body();
@@ -522,7 +525,11 @@ mod tests {
         }
         let halfway = *world.setpoint();
         assert!((halfway.thrust_n - 0.5 * thrust_at_cut_n).abs() < 0.01 * thrust_at_cut_n);
-        assert!(tilt_deg(&world) < 0.3 * leaning_deg, "{}°", tilt_deg(&world));
+        assert!(
+            tilt_deg(&world) < 0.3 * leaning_deg,
+            "{}°",
+            tilt_deg(&world)
+        );
         while time_ns < 600_000_000 {
             world.step(time_ns);
             time_ns += step_ns;

@@ -31,8 +31,8 @@ fn view(height_m: f64, tilt_deg: f64, offset_m: (f64, f64)) -> CameraView {
     let world_from_body =
         UnitQuaternion::from_euler_angles(0.6 * tilt, 0.8 * tilt, 17f64.to_radians());
     let axis = world_from_body * Vector3::z();
-    let position = Vector3::new(offset_m.0, offset_m.1, -height_m)
-        - axis.xy().push(0.0) * (height_m / axis.z);
+    let position =
+        Vector3::new(offset_m.0, offset_m.1, -height_m) - axis.xy().push(0.0) * (height_m / axis.z);
     CameraView {
         world_from_body,
         body_position_in_world_m: position,
@@ -80,8 +80,11 @@ fn marker_corners_are_within_a_third_of_a_pixel_from_0_3_to_2_m() {
     let mut worst_px: f64 = 0.0;
     let (mut corners, mut squared_sum) = (0usize, 0.0);
     for height_m in [0.3, 0.45, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0] {
-        for (tilt_deg, offset_m) in [(0.0, (0.0, 0.0)), (8.0, (0.05, -0.04)), (15.0, (-0.06, 0.03))]
-        {
+        for (tilt_deg, offset_m) in [
+            (0.0, (0.0, 0.0)),
+            (8.0, (0.05, -0.04)),
+            (15.0, (-0.06, 0.03)),
+        ] {
             let v = view(height_m, tilt_deg, offset_m);
             let found = markers_in(&render(&v), &layout.markers);
             // The centre tag is in view at every height (its ring 0.3 m across).
@@ -97,8 +100,8 @@ fn marker_corners_are_within_a_third_of_a_pixel_from_0_3_to_2_m() {
                 assert_eq!(layout.markers[marker.index].id, marker.id);
                 let truth = layout.markers[marker.index].corners_in_deck_m();
                 for (corner, point) in marker.corners_px.iter().zip(&truth) {
-                    let expected = project_deck_point(&model, &CameraMount::default(), &v, point)
-                        .unwrap();
+                    let expected =
+                        project_deck_point(&model, &CameraMount::default(), &v, point).unwrap();
                     let error = (corner - expected).norm();
                     worst_px = worst_px.max(error);
                     squared_sum += error * error;
@@ -125,14 +128,20 @@ fn no_marker_is_reported_that_is_not_there() {
     let others: Vec<FiducialMarker> = layout
         .markers
         .iter()
-        .map(|m| FiducialMarker { id: m.id + 100, ..*m })
+        .map(|m| FiducialMarker {
+            id: m.id + 100,
+            ..*m
+        })
         .collect();
     let over_target = render(&view(1.0, 5.0, (0.0, 0.0)));
     assert!(markers_in(&over_target, &others).is_empty());
     // The deck 3 m away from the target, and the sea beyond its edge: no tags at all.
     for offset_m in [(3.0, 1.0), (0.0, 4.0)] {
         let away = render(&view(1.5, 5.0, offset_m));
-        assert!(markers_in(&away, &layout.markers).is_empty(), "{offset_m:?}");
+        assert!(
+            markers_in(&away, &layout.markers).is_empty(),
+            "{offset_m:?}"
+        );
     }
 }
 
@@ -158,7 +167,11 @@ fn q_from_the_markers_continues_q_from_the_square() {
         )
         .unwrap()
         .unwrap();
-        assert_eq!(square.corners_seen(), 4, "the square is whole at {height_m} m");
+        assert_eq!(
+            square.corners_seen(),
+            4,
+            "the square is whole at {height_m} m"
+        );
         let eta = v.world_from_body.inverse_transform_vector(&Vector3::z());
         let from_square = centroid_feature(&model, &mount, &square.corners_px, &eta).unwrap();
         let landmarks: Vec<_> = markers_in(&frame, &layout.markers)

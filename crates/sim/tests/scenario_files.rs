@@ -205,11 +205,7 @@ fn other_bad_values_name_their_keys() {
             &["touchdown.spool_down_s=-1"],
             "`touchdown.spool_down_s`",
         ),
-        (
-            "name = \"x\"\n",
-            &["initial.trim=1"],
-            "initial.trim",
-        ),
+        ("name = \"x\"\n", &["initial.trim=1"], "initial.trim"),
         (
             "name = \"x\"\n",
             &[

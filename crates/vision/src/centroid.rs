@@ -126,7 +126,7 @@ pub fn centroid_from_landmarks(
         return None;
     }
     let scale = dot.hypot(cross) / spread;
-    if !(scale > 1e-9) {
+    if scale.is_nan() || scale <= 1e-9 {
         return None;
     }
     let (sin, cos) = cross.atan2(dot).sin_cos();
@@ -362,7 +362,10 @@ mod tests {
                 .map(|&(x, y)| (pixel_of(x, y), Vector2::new(x, y)))
                 .collect();
             let (q, height) = centroid_from_landmarks(&camera, &mount, &landmarks, &eta).unwrap();
-            assert!((q - truth).norm() < 1e-9 * truth.norm(), "{q:?} vs {truth:?}");
+            assert!(
+                (q - truth).norm() < 1e-9 * truth.norm(),
+                "{q:?} vs {truth:?}"
+            );
             assert!((height - d).abs() < 1e-9, "{height} vs {d}");
         }
         // One point, or points at one place, fix no scale.

@@ -177,7 +177,8 @@ pub fn detect_markers(
         tile_thresholds,
         tile_extremes,
     } = scratch;
-    let tiles_across = tile_thresholds_of(image, config.min_contrast, tile_extremes, tile_thresholds);
+    let tiles_across =
+        tile_thresholds_of(image, config.min_contrast, tile_extremes, tile_thresholds);
     if tile_thresholds.iter().all(|&t| t == 0) {
         return;
     }
@@ -294,7 +295,10 @@ fn tile_thresholds_of(
     extremes: &mut Vec<(u8, u8)>,
     thresholds: &mut Vec<u8>,
 ) -> usize {
-    let (across, down) = (image.width.div_ceil(TILE_PX), image.height.div_ceil(TILE_PX));
+    let (across, down) = (
+        image.width.div_ceil(TILE_PX),
+        image.height.div_ceil(TILE_PX),
+    );
     extremes.clear();
     extremes.resize(across * down, (u8::MAX, 0));
     for (v, row) in image.pixels.chunks_exact(3 * image.width).enumerate() {
@@ -385,9 +389,9 @@ fn quadrilateral(hull: &[V2], min_side_px: f64) -> Option<[V2; 4]> {
         return None;
     }
     let sides = [0, 1, 2, 3].map(|k| (quad[(k + 1) % 4] - quad[k]).norm());
-    let (shortest, longest_side) = sides
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+    let (shortest, longest_side) = sides.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &s| {
+        (lo.min(s), hi.max(s))
+    });
     if shortest + 1.0 < min_side_px || longest_side > 3.0 * shortest {
         return None;
     }
@@ -421,7 +425,9 @@ fn homography_from_tag(corners: &[V2; 4]) -> Option<Matrix3<f64>> {
         b[r + 1] = v;
     }
     let h = a.lu().solve(&b)?;
-    Some(Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0))
+    Some(Matrix3::new(
+        h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0,
+    ))
 }
 
 fn apply(h: &Matrix3<f64>, x: f64, y: f64) -> Option<V2> {
@@ -652,10 +658,11 @@ fn side_line(
             integral += weight * STEP_PX * (value - decoded.black) / contrast;
         }
         let s_edge = reach - integral;
-        if ok && s_edge.abs() < reach - 0.5 {
-            if let Some(ideal) = pixels.ideal(at + normal * s_edge) {
-                edge_points.push(ideal);
-            }
+        if ok
+            && s_edge.abs() < reach - 0.5
+            && let Some(ideal) = pixels.ideal(at + normal * s_edge)
+        {
+            edge_points.push(ideal);
         }
     }
     let mut line = fit_line(edge_points)?;

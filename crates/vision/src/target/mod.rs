@@ -331,7 +331,10 @@ mod tests {
         // Reading the pattern's cells gives the code back.
         for id in [0, 1, 4, 300, 586] {
             let p = tag36h11::pattern(id).unwrap();
-            assert_eq!(tag36h11::code_from_cells(|row, column| p[row][column]), TAG36H11_CODES[id]);
+            assert_eq!(
+                tag36h11::code_from_cells(|row, column| p[row][column]),
+                TAG36H11_CODES[id]
+            );
         }
     }
 
