@@ -94,14 +94,8 @@ pub fn centroid_from_landmarks(
     eta_in_body: &Vector3<f64>,
 ) -> Option<(Vector3<f64>, f64)> {
     let eta = eta_in_body.try_normalize(1e-12)?;
-    // A basis (e1, e2, η), right-handed as the deck's (x, y, z down) is: no reflection between.
-    let helper = if eta.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let e1 = (helper - eta * eta.dot(&helper)).normalize();
-    let e2 = eta.cross(&e1);
+    // Right-handed as the deck's (x, y, z down) is: no reflection between them.
+    let (e1, e2) = plane_axes(&eta);
     let mut on_plane = Vec::with_capacity(landmarks.len());
     for (pixel, _) in landmarks {
         let bearing = mount.direction_in_body(&camera.pixel_to_ray(pixel)?.into_inner());
@@ -136,6 +130,17 @@ pub fn centroid_from_landmarks(
     );
     let centre = mean_image - turned * scale;
     Some((e1 * centre.x + e2 * centre.y + eta, 1.0 / scale))
+}
+
+/// Two unit axes `(e1, e2)` across the unit vector `axis`, with `(e1, e2, axis)` right-handed.
+pub(crate) fn plane_axes(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if axis.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = (helper - axis * axis.dot(&helper)).normalize();
+    (e1, axis.cross(&e1))
 }
 
 /// The deck plane's normal measured from the square's corners: η in body axes, pointing from
@@ -258,6 +263,16 @@ mod tests {
         centre: Vector3<f64>,
     }
 
+    impl View {
+        /// Where a world point appears.
+        fn pixel(&self, point_in_world: &Vector3<f64>) -> Option<Point2<f64>> {
+            let in_body = self
+                .world_from_body
+                .inverse_transform_vector(&(point_in_world - self.body));
+            self.camera.project(&self.mount.point_in_camera(&in_body))
+        }
+    }
+
     fn view() -> View {
         let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
         let lens = BrownConrady {
@@ -275,20 +290,18 @@ mod tests {
 
     #[test]
     fn q_is_the_relative_centroid_over_height_with_four_or_three_corners() {
+        let v = view();
+        let corners_world = [(-0.4, -0.4), (0.4, -0.4), (0.4, 0.4), (-0.4, 0.4)]
+            .map(|(x, y)| v.centre + Vector3::new(x, y, 0.0));
+        let pixels = corners_world.map(|c| v.pixel(&c));
         let View {
             camera,
             mount,
             world_from_body,
             body,
             centre,
-        } = view();
-        let corners_world = [(-0.4, -0.4), (0.4, -0.4), (0.4, 0.4), (-0.4, 0.4)]
-            .map(|(x, y)| centre + Vector3::new(x, y, 0.0));
+        } = v;
         let eta = world_from_body.inverse_transform_vector(&Vector3::z());
-        let pixels = corners_world.map(|c| {
-            let in_body = world_from_body.inverse_transform_vector(&(c - body));
-            camera.project(&mount.point_in_camera(&in_body))
-        });
         let truth = world_from_body.inverse_transform_vector(&(centre - body)) / (centre - body).z;
         let q = centroid_feature(&camera, &mount, &pixels, &eta).unwrap();
         assert!(
@@ -326,19 +339,16 @@ mod tests {
 
     #[test]
     fn landmarks_anywhere_on_the_deck_give_the_squares_q_and_height() {
+        let v = view();
+        let pixel_of = |x: f64, y: f64| v.pixel(&(v.centre + Vector3::new(x, y, 0.0))).unwrap();
         let View {
             camera,
             mount,
             world_from_body,
             body,
             centre,
-        } = view();
+        } = v;
         let eta = world_from_body.inverse_transform_vector(&Vector3::z());
-        let pixel_of = |x: f64, y: f64| {
-            let in_body = world_from_body
-                .inverse_transform_vector(&(centre + Vector3::new(x, y, 0.0) - body));
-            camera.project(&mount.point_in_camera(&in_body)).unwrap()
-        };
         let truth = world_from_body.inverse_transform_vector(&(centre - body)) / (centre - body).z;
         let d = (centre - body).z;
         // The square's corners: the paper's centroid.

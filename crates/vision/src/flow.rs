@@ -129,13 +129,7 @@ fn annulus(
     let eta = context.eta_in_body;
     let (cos_inner, cos_outer) = (context.inner_rad.cos(), context.outer_rad.cos());
     // Axes of η's frame, for the azimuth.
-    let helper = if eta.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let e1 = (helper - eta * eta.dot(&helper)).normalize();
-    let e2 = eta.cross(&e1);
+    let (e1, e2) = crate::centroid::plane_axes(&eta);
     // Each point stands for its cell's area shared among the cell's points; the three
     // integrals use the same weights point by point, so uneven coverage inside a cell does not
     // bias one against the others.

@@ -687,23 +687,13 @@ fn side_line(
     Some(line)
 }
 
-/// The total-least-squares line through `points`: its centroid and unit direction.
+/// The total-least-squares line through `points` (at least four): a point on it and its unit
+/// direction.
 fn fit_line(points: &[V2]) -> Option<(V2, V2)> {
     if points.len() < 4 {
         return None;
     }
-    let n = points.len() as f64;
-    let mean = points.iter().sum::<V2>() / n;
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in points {
-        let d = p - mean;
-        sxx += d.x * d.x;
-        sxy += d.x * d.y;
-        syy += d.y * d.y;
-    }
-    // The principal axis of the scatter.
-    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-    Some((mean, V2::new(angle.cos(), angle.sin())))
+    super::edges::fit_line(points, V2::x()).map(|line| (line.p, line.d))
 }
 
 /// Where two lines (point, unit direction) cross; `None` when nearly parallel.
