@@ -165,8 +165,8 @@ pub(crate) struct World {
     deck_half_size_m: Vector2<f64>,
     /// The motors have been cut: the rotors spin down (or, ideal, stop) and nothing steers.
     motors_cut: bool,
-    /// The spool-down after the cut: its end (ns), the thrust at the cut (N) and how long it
-    /// lasts (ns); until its end the autopilot holds the vehicle level on a falling thrust.
+    /// The spool-down after the cut: its end (ns), the rotors' thrust at the cut (N) and how long
+    /// it lasts (ns); until its end the autopilot holds the vehicle level on a falling thrust.
     spool_down: Option<(u64, f64, u64)>,
     /// The deck's state at the last instant asked for (the step and the truth of one instant
     /// share it: an irregular sea costs a microsecond to evaluate).
@@ -265,7 +265,13 @@ impl World {
         self.motors_cut = true;
         let duration_ns = (spool_down_s * 1e9).round() as u64;
         if duration_ns > 0 {
-            self.spool_down = Some((time_ns + duration_ns, self.setpoint.thrust_n, duration_ns));
+            // From the thrust the rotors give now: the last setpoint may be the law's own
+            // transient at the instant the detector fired.
+            let thrust_n = match self.actuation {
+                Actuation::Rotors => self.quadrotor.current_wrench().thrust_n,
+                Actuation::IdealForce => self.setpoint.thrust_n,
+            };
+            self.spool_down = Some((time_ns + duration_ns, thrust_n, duration_ns));
         }
     }
 
