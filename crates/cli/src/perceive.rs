@@ -71,6 +71,10 @@ pub struct PerceiveArgs {
     /// comparison with trackers that have no IMU; the results agree, in more iterations).
     #[arg(long)]
     no_track_prediction: bool,
+    /// Measure q and the height from the target's AprilTag markers when the red square is not
+    /// whole in the view (down to contact) [default: the recording's, else off].
+    #[arg(long)]
+    markers: bool,
     /// Also write every frame's tracks (t_s, previous and current pixel, status) to this CSV.
     #[arg(long, value_name = "FILE")]
     tracks: Option<PathBuf>,
@@ -199,6 +203,7 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
     }
     settings.derotate &= !args.no_derotation;
     settings.predict_tracks &= !args.no_track_prediction;
+    settings.markers |= args.markers;
     let list = &recording.frame_list_path;
     let (first, last) = recording.imu_span_ns();
     for f in &recording.frames {
