@@ -341,25 +341,22 @@ mod tests {
     fn landmarks_anywhere_on_the_deck_give_the_squares_q_and_height() {
         let v = view();
         let pixel_of = |x: f64, y: f64| v.pixel(&(v.centre + Vector3::new(x, y, 0.0))).unwrap();
-        let View {
-            camera,
-            mount,
-            world_from_body,
-            body,
-            centre,
-        } = v;
-        let eta = world_from_body.inverse_transform_vector(&Vector3::z());
-        let truth = world_from_body.inverse_transform_vector(&(centre - body)) / (centre - body).z;
-        let d = (centre - body).z;
+        let (camera, mount) = (&v.camera, &v.mount);
+        let eta = v.world_from_body.inverse_transform_vector(&Vector3::z());
+        let d = (v.centre - v.body).z;
+        let truth = v
+            .world_from_body
+            .inverse_transform_vector(&(v.centre - v.body))
+            / d;
         // The square's corners: the paper's centroid.
         let corners = [(-0.4, -0.4), (0.4, -0.4), (0.4, 0.4), (-0.4, 0.4)];
         let square: Vec<_> = corners
             .iter()
             .map(|&(x, y)| (pixel_of(x, y), Vector2::new(x, y)))
             .collect();
-        let (q, height) = centroid_from_landmarks(&camera, &mount, &square, &eta).unwrap();
+        let (q, height) = centroid_from_landmarks(camera, mount, &square, &eta).unwrap();
         let square_pixels = [0, 1, 2, 3].map(|i| Some(square[i].0));
-        let paper = centroid_feature(&camera, &mount, &square_pixels, &eta).unwrap();
+        let paper = centroid_feature(camera, mount, &square_pixels, &eta).unwrap();
         assert!((q - paper).norm() < 1e-12, "{q:?} vs {paper:?}");
         assert!((height - d).abs() < 1e-9);
         // One small marker off centre, and two points: the same q and height.
@@ -371,7 +368,7 @@ mod tests {
                 .iter()
                 .map(|&(x, y)| (pixel_of(x, y), Vector2::new(x, y)))
                 .collect();
-            let (q, height) = centroid_from_landmarks(&camera, &mount, &landmarks, &eta).unwrap();
+            let (q, height) = centroid_from_landmarks(camera, mount, &landmarks, &eta).unwrap();
             assert!(
                 (q - truth).norm() < 1e-9 * truth.norm(),
                 "{q:?} vs {truth:?}"
@@ -380,9 +377,9 @@ mod tests {
         }
         // One point, or points at one place, fix no scale.
         let one = [(pixel_of(0.1, 0.1), Vector2::new(0.1, 0.1))];
-        assert!(centroid_from_landmarks(&camera, &mount, &one, &eta).is_none());
+        assert!(centroid_from_landmarks(camera, mount, &one, &eta).is_none());
         let twice = [one[0], one[0]];
-        assert!(centroid_from_landmarks(&camera, &mount, &twice, &eta).is_none());
+        assert!(centroid_from_landmarks(camera, mount, &twice, &eta).is_none());
     }
 
     #[test]

@@ -457,12 +457,18 @@ impl Perception {
         };
         let previous = previous.take();
 
+        // The lens the detectors see through, when the camera has distortion.
+        let lens_camera = (!camera.distortion().is_none()).then_some(camera);
         // Stage 1, two tasks: the red square → q and the height; this frame's grey pyramid and
         // the points chosen in the previous frame's.
         let (square, ()) = rayon::join(
             || {
-                let lens = (!camera.distortion().is_none()).then_some(camera as &dyn LensMap);
-                detect_red_square_through(frame, &config.landmarks, landmark_scratch, lens)
+                detect_red_square_through(
+                    frame,
+                    &config.landmarks,
+                    landmark_scratch,
+                    lens_camera.map(|c| c as &dyn LensMap),
+                )
             },
             || {
                 rgb_to_gray(frame, gray);
@@ -503,12 +509,11 @@ impl Perception {
         let (eta, image_plane) = fused_deck_normal(config.deck_normal, &attitude_eta, image_plane);
         markers_found.clear();
         if config.markers && landmarks_seen < 4 {
-            let lens = (!camera.distortion().is_none()).then_some(camera as &dyn LensMap);
             detect_markers(
                 frame,
                 markers,
                 &config.marker_detection,
-                lens,
+                lens_camera.map(|c| c as &dyn LensMap),
                 marker_scratch,
                 markers_found,
             );
