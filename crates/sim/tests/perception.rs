@@ -18,7 +18,9 @@ use deckland_vision::features::{AnnulusGrid, SelectionParams, SelectionScratch, 
 use deckland_vision::flow::FlowEstimator;
 use deckland_vision::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
 use deckland_vision::lk::{LkParams, LkScratch, TrackStatus, track};
-use deckland_vision::perception::{FrameContext, FrameMeasurement, Perception, PerceptionConfig};
+use deckland_vision::perception::{
+    DECK_REGION_HOLD_S, FrameContext, FrameMeasurement, Missing, Perception, PerceptionConfig,
+};
 use deckland_vision::pyramid::Pyramid;
 use deckland_vision::target::TargetLayout;
 use image::RgbImage;
@@ -547,4 +549,105 @@ fn the_pipeline_gives_the_same_measurements_on_one_thread_and_on_two() {
     let (one, two) = (measure(1), measure(2));
     assert!(one.iter().skip(1).all(|(m, _)| m.w_in_body_per_s.is_ok()));
     assert_eq!(one, two);
+}
+
+/// A pass 4 m over the deck across it at 1.5 m/s, toward its edge 3 m from the target: the
+/// target leaves the view at about 1.3 s, and then the view is mostly the sea beyond the edge,
+/// drifting at 3 m/s along the deck.
+struct Pass;
+
+impl Pass {
+    const VELOCITY: Vector3<f64> = Vector3::new(0.0, 1.5, 0.0);
+    fn position(t: f64) -> Vector3<f64> {
+        Vector3::new(0.2, 2.5, -4.0) + Self::VELOCITY * t
+    }
+    fn attitude(t: f64) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_euler_angles(0.03 * (2.0 * t).sin(), 0.02, 0.05 * t)
+    }
+}
+
+/// The flow from frames where the target is out of view, with the deck region carried or
+/// without one (the annulus): `(frame, measured W, true W)` from 1.0 s on.
+fn w_after_the_target_leaves(
+    deck_flow_radius_m: Option<f64>,
+) -> Vec<(usize, FrameMeasurement, Vector3<f64>)> {
+    let renderer = renderer(Vector2::new(3.0, 0.0));
+    let config = PerceptionConfig {
+        deck_flow_radius_m,
+        ..PerceptionConfig::default()
+    };
+    let mut perception = Perception::new(camera(), CameraMount::default(), config);
+    let mut out = Vec::new();
+    let mut frame = RgbImage::new(1, 1);
+    for k in 0..80 {
+        let t = k as f64 / FPS;
+        let view = CameraView {
+            world_from_body: Pass::attitude(t),
+            body_position_in_world_m: Pass::position(t),
+            deck_position_in_world_m: Vector3::zeros(),
+            world_from_deck: deckland_vessel::level_deck(0.0),
+            time_s: t,
+        };
+        renderer.render_rgb(&[view], k as u64, &mut frame);
+        let previous_t = (t - 1.0 / FPS).max(0.0);
+        let gyro = if k == 0 {
+            Vector3::zeros()
+        } else {
+            (Pass::attitude(previous_t).inverse() * Pass::attitude(t)).scaled_axis() * FPS
+        };
+        let m = process(&mut perception, &frame, t, Pass::attitude(t), gyro);
+        let mid = t - 0.5 / FPS;
+        let truth =
+            Pass::attitude(mid).inverse_transform_vector(&Pass::VELOCITY) / -Pass::position(mid).z;
+        if t >= 1.0 {
+            out.push((k, m, truth));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_flow_stays_on_the_deck_while_the_target_is_out_of_view_and_stops_when_the_region_is_old() {
+    let carried = w_after_the_target_leaves(Some(2.7));
+    let lost: Vec<_> = carried
+        .iter()
+        .filter(|(_, m, _)| m.q_in_body.is_err())
+        .collect();
+    let first_lost = lost.first().expect("the target leaves the view").0;
+    let in_hold: Vec<_> = lost
+        .iter()
+        .filter(|(k, _, _)| (*k as f64 - first_lost as f64) / FPS < 0.9)
+        .collect();
+    assert!(in_hold.len() >= 20, "{} frames in the hold", in_hold.len());
+    let rms = |rows: &[&&(usize, FrameMeasurement, Vector3<f64>)]| {
+        let sum: f64 = rows
+            .iter()
+            .map(|(_, m, truth)| (m.w_in_body_per_s.unwrap() - truth).norm_squared())
+            .sum();
+        (sum / rows.len() as f64).sqrt()
+    };
+    let carried_rms = rms(&in_hold);
+    // The same frames on the annulus: the view is half sea, drifting at 0.75 1/s.
+    let annulus = w_after_the_target_leaves(None);
+    let same: Vec<_> = annulus
+        .iter()
+        .filter(|(k, m, _)| in_hold.iter().any(|(j, _, _)| j == k) && m.w_in_body_per_s.is_ok())
+        .collect();
+    let annulus_rms = rms(&same.iter().collect::<Vec<_>>());
+    eprintln!(
+        "W with the target out of view, {} frames: carried deck region RMS error {carried_rms:.4} 1/s, annulus {annulus_rms:.4} 1/s (|W| 0.3)",
+        in_hold.len()
+    );
+    assert!(carried_rms < 0.015, "{carried_rms}");
+    assert!(
+        annulus_rms > 5.0 * carried_rms,
+        "{annulus_rms} vs {carried_rms}"
+    );
+    // Past the hold the region is given up: no W rather than the sea's.
+    let (_, last, _) = lost.last().unwrap();
+    assert!(
+        (lost.last().unwrap().0 - first_lost) as f64 / FPS > DECK_REGION_HOLD_S + 0.1,
+        "the pass ends too soon to leave the hold"
+    );
+    assert_eq!(last.w_in_body_per_s, Err(Missing::DeckRegionLost));
 }

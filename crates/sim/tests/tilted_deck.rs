@@ -261,3 +261,47 @@ fn the_deck_hides_the_sea_behind_it_and_the_sea_shows_past_its_edge() {
     let [r, _, b] = frame.get_pixel(5, 5).0.map(i32::from);
     assert!(b > r + 40, "sea {r} {b}");
 }
+
+#[test]
+fn a_pad_that_dips_below_the_mean_sea_level_is_still_seen_and_not_the_water() {
+    // The stern's heave and pitch take the pad 0.5 m below the flat sea's mean level; the
+    // camera 1.1 m over it still sees the pad (grey and red) where it looks at it, and the sea
+    // past the deck's edge.
+    let renderer = renderer(SeaSurface::Level { down_m: 0.0 });
+    let view = CameraView {
+        world_from_body: UnitQuaternion::identity(),
+        body_position_in_world_m: Vector3::new(0.0, 0.0, 0.5 - 1.1),
+        deck_position_in_world_m: Vector3::new(0.0, 0.0, 0.5),
+        world_from_deck: deck_attitude(3.0, -4.0),
+        time_s: 0.0,
+    };
+    let mut frame = RgbImage::new(1, 1);
+    renderer.render_rgb(&[view], 0, &mut frame);
+    let blue = (0..480)
+        .flat_map(|v| (0..640).map(move |u| (u, v)))
+        .filter(|&(u, v)| {
+            let [r, _, b] = frame.get_pixel(u, v).0.map(i32::from);
+            b > r + 40
+        })
+        .count();
+    assert_eq!(blue, 0, "{blue} pixels of water over the pad");
+    // 1.1 m up, the 1 m square fills much of the view.
+    let red = (0..480)
+        .flat_map(|v| (0..640).map(move |u| (u, v)))
+        .filter(|&(u, v)| {
+            let [r, g, _] = frame.get_pixel(u, v).0.map(i32::from);
+            r > g + 80
+        })
+        .count();
+    assert!(red > 640 * 480 / 8, "{red} red pixels");
+    // Over a pad above the sea the same view is unchanged where the pad is.
+    let above = CameraView {
+        body_position_in_world_m: Vector3::new(0.0, 0.0, -2.0 - 1.1),
+        deck_position_in_world_m: Vector3::new(0.0, 0.0, -2.0),
+        ..view
+    };
+    let mut reference = RgbImage::new(1, 1);
+    renderer.render_rgb(&[above], 0, &mut reference);
+    let centre = |f: &RgbImage| f.get_pixel(320, 240).0;
+    assert_eq!(centre(&frame), centre(&reference));
+}

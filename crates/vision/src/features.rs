@@ -79,6 +79,33 @@ impl DeckRegion {
         let on_plane = ray * (self.height_m / along);
         (on_plane - self.centre_in_body_m).norm_squared() <= self.radius_m * self.radius_m
     }
+
+    /// The region `interval_s` later, when no frame has measured the target: the body turned
+    /// at `gyro_in_body_radps` and moved relative to the deck with the flow `W` (1/s, body
+    /// axes, so the velocity is `W d`). A deck point's position `p` in body axes becomes
+    /// `exp(−[ω]× Δt)(p − W d Δt)`, the height `d (1 − η·W Δt)`, and the normal is the one
+    /// given for the new time. First order in `Δt`, as the frames are close.
+    pub fn carried(
+        &self,
+        gyro_in_body_radps: &Vector3<f64>,
+        flow_w_in_body_per_s: Option<&Vector3<f64>>,
+        normal_in_body: &Vector3<f64>,
+        interval_s: f64,
+    ) -> Self {
+        let moved_m =
+            flow_w_in_body_per_s.map_or_else(Vector3::zeros, |w| w * (self.height_m * interval_s));
+        let turn = nalgebra::UnitQuaternion::from_scaled_axis(-gyro_in_body_radps * interval_s);
+        let descended_m = flow_w_in_body_per_s.map_or(0.0, |w| {
+            self.height_m * self.normal_in_body.dot(w) * interval_s
+        });
+        Self {
+            centre_in_body_m: turn * (self.centre_in_body_m - moved_m),
+            normal_in_body: *normal_in_body,
+            // The region stays usable however close the deck came.
+            height_m: (self.height_m - descended_m).max(0.05),
+            radius_m: self.radius_m,
+        }
+    }
 }
 
 /// The candidate grid of one camera.
@@ -370,5 +397,48 @@ mod tests {
         // Rays up, or grazing the deck, never meet it near the target.
         assert!(!region.contains(&Vector3::new(0.0, 0.0, -1.0)));
         assert!(!region.contains(&Vector3::new(1.0, 0.0, 0.01).normalize()));
+    }
+
+    #[test]
+    fn a_carried_region_follows_a_deck_point_through_a_turning_descending_flight() {
+        // The vehicle moves at v (body axes) and turns at ω about body z over a level deck: a
+        // deck point's body position obeys ṗ = −v − ω × p and the height falls at v_z. The
+        // reference integrates that finely; the region is carried frame by frame.
+        let (height_m, v, omega) = (
+            5.0,
+            Vector3::new(0.8, -0.3, 0.4),
+            Vector3::new(0.0, 0.0, 0.6),
+        );
+        let start = DeckRegion {
+            centre_in_body_m: Vector3::new(1.5, 0.5, height_m),
+            normal_in_body: Vector3::z(),
+            height_m,
+            radius_m: 2.7,
+        };
+        let (frames, frame_s) = (30, 1.0 / 30.0);
+        let mut region = start;
+        for k in 0..frames {
+            let d = height_m - v.z * frame_s * k as f64;
+            region = region.carried(&omega, Some(&(v / d)), &Vector3::z(), frame_s);
+        }
+        let steps = 100_000;
+        let dt = frame_s * frames as f64 / steps as f64;
+        let mut p = start.centre_in_body_m;
+        for _ in 0..steps {
+            p += (-v - omega.cross(&p)) * dt;
+        }
+        assert!(
+            (region.height_m - (height_m - v.z)).abs() < 1e-9,
+            "{}",
+            region.height_m
+        );
+        let error_m = (region.centre_in_body_m - p).norm();
+        assert!(error_m < 0.03, "{error_m}");
+        // Held instead, the region would be off by the whole second's move and turn.
+        assert!((start.centre_in_body_m - p).norm() > 1.0);
+        // No flow known: only the turn, which keeps the distance.
+        let turned = start.carried(&omega, None, &Vector3::z(), 1.0);
+        assert!((turned.centre_in_body_m.norm() - start.centre_in_body_m.norm()).abs() < 1e-9);
+        assert_eq!(turned.height_m, height_m);
     }
 }

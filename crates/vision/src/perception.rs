@@ -256,6 +256,8 @@ pub enum Missing {
     FirstFrame,
     /// Too few points tracked.
     TooFewTracks,
+    /// The deck around the target has been out of view too long to take points from.
+    DeckRegionLost,
     /// The tracked points do not determine `W`.
     FlowUndetermined,
 }
@@ -268,6 +270,7 @@ impl Missing {
             Self::TooFewCorners => "fewer than 3 corners",
             Self::FirstFrame => "first frame",
             Self::TooFewTracks => "too few tracked points",
+            Self::DeckRegionLost => "deck region lost",
             Self::FlowUndetermined => "flow undetermined",
         }
     }
@@ -315,9 +318,30 @@ struct PreviousFrame {
     eta_in_body: Vector3<f64>,
     /// `W` measured at that frame (its body axes), if any.
     flow_w_in_body_per_s: Option<Vector3<f64>>,
-    /// The deck around the target as that frame saw it, when asked for and measured.
-    deck_region: Option<DeckRegion>,
+    /// Where this frame takes the flow's points from.
+    flow_region: FlowRegion,
 }
+
+/// Where a frame takes the flow's points from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum FlowRegion {
+    /// The paper's annulus around η: no deck region asked for, or no target seen yet.
+    Annulus,
+    /// The deck around the target, as the frame at `measured_t_s` saw it and carried since.
+    Deck {
+        region: DeckRegion,
+        measured_t_s: f64,
+    },
+    /// The deck region was given up (no frame measured the target for
+    /// [`DECK_REGION_HOLD_S`]): no points, no `W`, until the target is seen again. The annulus
+    /// would be mostly sea, whose flow is not the deck's.
+    DeckLost,
+}
+
+/// How long a deck region is carried on the gyro and the flow while no frame measures the
+/// target (s): a view that loses the target at its edge for a few frames keeps its flow from
+/// the deck, and a longer loss does not carry a region that has drifted.
+pub const DECK_REGION_HOLD_S: f64 = 1.0;
 
 /// The pipeline with its buffers: one per camera stream.
 pub struct Perception {
@@ -456,6 +480,9 @@ impl Perception {
             (&*second_pyramid, first_pyramid)
         };
         let previous = previous.take();
+        let previous_region = previous.as_ref().map(|p| p.flow_region);
+        let previous_flow = previous.as_ref().and_then(|p| p.flow_w_in_body_per_s);
+        let previous_t_s = previous.as_ref().map(|p| p.t_s);
 
         // The lens the detectors see through, when the camera has distortion.
         let lens_camera = (!camera.distortion().is_none()).then_some(camera);
@@ -480,17 +507,22 @@ impl Perception {
                     },
                     config.lk.levels.max(2),
                 );
-                match &previous {
-                    Some(previous) => select_points(
+                let deck = match previous.as_ref().map(|p| p.flow_region) {
+                    Some(FlowRegion::Annulus) => Some(None),
+                    Some(FlowRegion::Deck { region, .. }) => Some(Some(region)),
+                    Some(FlowRegion::DeckLost) | None => None,
+                };
+                match (&previous, deck) {
+                    (Some(previous), Some(deck)) => select_points(
                         &config.selection,
                         grid,
                         &previous.eta_in_body,
-                        previous.deck_region.as_ref(),
+                        deck.as_ref(),
                         before,
                         points,
                         selection_scratch,
                     ),
-                    None => points.clear(),
+                    _ => points.clear(),
                 }
             },
         );
@@ -635,7 +667,9 @@ impl Perception {
                     inner_rad: config.selection.inner_rad,
                     outer_rad: config.selection.outer_rad,
                 };
-                if points_tracked < config.min_tracked_points {
+                if previous.flow_region == FlowRegion::DeckLost {
+                    Err(Missing::DeckRegionLost)
+                } else if points_tracked < config.min_tracked_points {
                     Err(Missing::TooFewTracks)
                 } else if context.interval_s.is_nan() || context.interval_s <= 0.0 {
                     // Frames at the same time (or out of order) give no rate.
@@ -649,20 +683,41 @@ impl Perception {
         };
         self.current = 1 - self.current;
         let least_squares = self.config.estimator == FlowEstimator::WeightedLeastSquares;
-        let deck_region = match (self.config.deck_flow_radius_m, q, height_m) {
-            (Some(radius_m), Ok(q), Ok(height_m)) if least_squares => Some(DeckRegion {
-                centre_in_body_m: q * height_m,
-                normal_in_body: eta,
-                height_m,
-                radius_m,
-            }),
-            _ => None,
+        let flow_region = match (self.config.deck_flow_radius_m, q, height_m) {
+            (Some(radius_m), Ok(q), Ok(height_m)) if least_squares => FlowRegion::Deck {
+                region: DeckRegion {
+                    centre_in_body_m: q * height_m,
+                    normal_in_body: eta,
+                    height_m,
+                    radius_m,
+                },
+                measured_t_s: t_s,
+            },
+            (Some(_), _, _) if least_squares => match previous_region {
+                // The target not measured this frame: the region moves on with the body's
+                // turn and the flow (this frame's, or the last one measured), for a while.
+                Some(FlowRegion::Deck {
+                    region,
+                    measured_t_s,
+                }) if t_s - measured_t_s <= DECK_REGION_HOLD_S => FlowRegion::Deck {
+                    region: region.carried(
+                        &imu.gyro_mean_in_body_radps,
+                        w.as_ref().ok().or(previous_flow.as_ref()),
+                        &eta,
+                        previous_t_s.map_or(0.0, |p| t_s - p),
+                    ),
+                    measured_t_s,
+                },
+                Some(FlowRegion::Deck { .. } | FlowRegion::DeckLost) => FlowRegion::DeckLost,
+                Some(FlowRegion::Annulus) | None => FlowRegion::Annulus,
+            },
+            _ => FlowRegion::Annulus,
         };
         self.previous = Some(PreviousFrame {
             t_s,
             eta_in_body: eta,
             flow_w_in_body_per_s: w.ok(),
-            deck_region,
+            flow_region,
         });
         Ok(FrameMeasurement {
             t_s,

@@ -335,14 +335,18 @@ impl Renderer {
                 deck_lanes.lod[k] = lod;
                 if SEA_LEVEL {
                     // The ray in world axes meets the level sea; the deck, a freeboard above
-                    // it, hides the sea where the ray meets the deck first.
+                    // it, hides the sea wherever the ray meets it. Even when the deck's heave
+                    // and pitch take it below the mean level: the sea is drawn flat, but the
+                    // water at a ship's stern rises and falls with the hull, and its freeboard
+                    // keeps it off the pad (a flat sea drawn over a dipping pad would blind the
+                    // camera a metre over the deck).
                     let wx = mw[(0, 0)] * rx + mw[(0, 1)] * ry + mw[(0, 2)];
                     let wy = mw[(1, 0)] * rx + mw[(1, 1)] * ry + mw[(1, 2)];
                     let wz = mw[(2, 0)] * rx + mw[(2, 1)] * ry + mw[(2, 2)];
                     let ts = sea_height / wz;
                     let north = camera_from_target_in_world.x + ts * wx;
                     let east = camera_from_target_in_world.y + ts * wy;
-                    let deck_hit = height > 0.0 && dz > 1e-4 && t <= ts && coverage[k] > 0.0;
+                    let deck_hit = height > 0.0 && dz > 1e-4 && coverage[k] > 0.0;
                     kind[k] = if scale <= 0.0 || sea_height <= 0.0 {
                         Surface::Invalid
                     } else if deck_hit && coverage[k] >= 1.0 {
