@@ -7,11 +7,19 @@
 //! `u` exactly, `a − u` would be the disturbance `μ_w/m`. It realises it late: its attitude loop
 //! turns the thrust in about a tenth of a second. So the command is first passed through a
 //! first-order model of that lag (time constant `autopilot_lag_s`), `u_lag`, and the residual
-//! `r = a − u_lag` is low-pass filtered with the observer's time constant `time_constant_s`:
+//! `r = a − u_lag` is low-pass filtered with the observer's time constant `τ`
+//! (`time_constant_s` horizontally, `vertical_time_constant_s` along the vertical):
 //!
 //! ```text
 //! u̇_lag = (u − u_lag)/τ_ap,     μ̂̇ = (a − u_lag − μ̂)/τ.
 //! ```
+//!
+//! The vertical estimate is slower. It is fed forward into the vertical loop whose own gain
+//! `k3/d` grows as the deck nears, behind the camera's latency: a fast vertical estimate closes
+//! a second loop around the same delay, and in a strong headwind (the vehicle tilted 30°, its
+//! thrust near its limits) the two rang at about 1.5 Hz, swinging the thrust from its floor to
+//! its ceiling and the tilt with it until the target left the view. Horizontally the speed is
+//! what holds the lateral error at contact down.
 //!
 //! With an exact lag model the estimation error `μ̃ = μ_w/m − μ̂` obeys `μ̃̇ = −μ̃/τ + μ̇_w/m`
 //! whatever the control does (the separation that makes a feedforward of `μ̂` safe): a steady
@@ -43,8 +51,10 @@ use deckland_ibvs::InertialSample;
 /// The observer's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DisturbanceObserverConfig {
-    /// The estimate's time constant `τ` (s).
+    /// The estimate's time constant `τ` in the horizontal (s).
     pub time_constant_s: f64,
+    /// The estimate's time constant along the vertical (s).
+    pub vertical_time_constant_s: f64,
     /// The time constant of the autopilot's acceleration response `τ_ap` (s).
     pub autopilot_lag_s: f64,
     /// The largest estimate (m/s²).
@@ -59,6 +69,10 @@ impl Default for DisturbanceObserverConfig {
             // sea-state-4-ideal campaign: 0.25 s landed 99.0 % (lateral error p95 0.097 m)
             // where 0.5 s landed 98.9 % (0.140 m).
             time_constant_s: 0.25,
+            // Half a second: on the sea-state-4 camera campaign (200 runs) the vertical at
+            // 0.25 s rang in 2 strong headwinds (timeouts), and 0.5 s in both axes landed
+            // 99.5 % but let the lateral error at contact grow (p95 0.108 m against 0.079).
+            vertical_time_constant_s: 0.5,
             // The simulated PX4's attitude loop with rotor lag settles a tilt step in about
             // 0.2 s: a first-order lag of a tenth of that is its centre of mass.
             autopilot_lag_s: 0.08,
@@ -75,6 +89,13 @@ impl DisturbanceObserverConfig {
         check_range(
             "controller.disturbance_time_constant_s",
             self.time_constant_s,
+            0.01,
+            100.0,
+            "[0.01, 100] s",
+        )?;
+        check_range(
+            "controller.vertical_disturbance_time_constant_s",
+            self.vertical_time_constant_s,
             0.01,
             100.0,
             "[0.01, 100] s",
@@ -171,9 +192,13 @@ impl DisturbanceObserver {
             };
             *lagged += (commanded - *lagged) * fraction(dt_s, self.config.autopilot_lag_s);
             let residual = measured - *lagged;
+            let (horizontal, vertical) = (
+                fraction(dt_s, self.config.time_constant_s),
+                fraction(dt_s, self.config.vertical_time_constant_s),
+            );
             let filtered = self.estimate_in_world_mps2
                 + (residual - self.estimate_in_world_mps2)
-                    * fraction(dt_s, self.config.time_constant_s);
+                    .component_mul(&Vector3::new(horizontal, horizontal, vertical));
             self.estimate_in_world_mps2 = self.clamped(filtered);
         }
     }
@@ -296,15 +321,22 @@ mod tests {
             disturbance,
             &mut realised,
         );
+        // One horizontal τ: the horizontal parts at 1 − 1/e, the vertical one at its own τ.
+        let vertical_fraction = 1.0
+            - (-observer.config.time_constant_s / observer.config.vertical_time_constant_s).exp();
         assert_relative_eq!(
             observer.estimate_in_world_mps2(),
-            force * (1.0 - (-1.0f64).exp()),
+            force.component_mul(&Vector3::new(
+                1.0 - (-1.0f64).exp(),
+                1.0 - (-1.0f64).exp(),
+                vertical_fraction
+            )),
             epsilon = 0.02
         );
         run(
             &mut observer,
             sets_in_ms + tau_ms,
-            sets_in_ms + 10 * tau_ms,
+            sets_in_ms + 20 * tau_ms,
             command,
             disturbance,
             &mut realised,
@@ -423,6 +455,16 @@ mod tests {
         let err = bad.validate().unwrap_err();
         assert!(
             err.to_string().contains("disturbance_time_constant_s"),
+            "{err}"
+        );
+        let bad = DisturbanceObserverConfig {
+            vertical_time_constant_s: -1.0,
+            ..Default::default()
+        };
+        let err = bad.validate().unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("vertical_disturbance_time_constant_s"),
             "{err}"
         );
     }

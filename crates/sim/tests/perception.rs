@@ -19,7 +19,7 @@ use deckland_vision::flow::FlowEstimator;
 use deckland_vision::image::{GrayImageRef, RgbImageRef, rgb_to_gray};
 use deckland_vision::lk::{LkParams, LkScratch, TrackStatus, track};
 use deckland_vision::perception::{
-    DECK_REGION_HOLD_S, FrameContext, FrameMeasurement, Missing, Perception, PerceptionConfig,
+    DECK_REGION_HOLD_S, FrameContext, FrameMeasurement, Perception, PerceptionConfig,
 };
 use deckland_vision::pyramid::Pyramid;
 use deckland_vision::target::TargetLayout;
@@ -643,11 +643,14 @@ fn the_flow_stays_on_the_deck_while_the_target_is_out_of_view_and_stops_when_the
         annulus_rms > 5.0 * carried_rms,
         "{annulus_rms} vs {carried_rms}"
     );
-    // Past the hold the region is given up: no W rather than the sea's.
-    let (_, last, _) = lost.last().unwrap();
+    // Past the hold the region is given up and the annulus's points come back, the sea's
+    // among them: the flow is the annulus's again.
+    let (last_k, last, _) = carried.last().unwrap();
     assert!(
-        (lost.last().unwrap().0 - first_lost) as f64 / FPS > DECK_REGION_HOLD_S + 0.1,
+        (*last_k - first_lost) as f64 / FPS > DECK_REGION_HOLD_S + 0.1,
         "the pass ends too soon to leave the hold"
     );
-    assert_eq!(last.w_in_body_per_s, Err(Missing::DeckRegionLost));
+    let (_, on_annulus, _) = annulus.iter().find(|(k, _, _)| k == last_k).unwrap();
+    let gap = (last.w_in_body_per_s.unwrap() - on_annulus.w_in_body_per_s.unwrap()).norm();
+    assert!(gap < 0.02, "{gap}");
 }

@@ -202,6 +202,11 @@ fn other_bad_values_name_their_keys() {
         ),
         (
             "name = \"x\"\n",
+            &["controller.vertical_disturbance_time_constant_s=0"],
+            "`controller.vertical_disturbance_time_constant_s`",
+        ),
+        (
+            "name = \"x\"\n",
             &["touchdown.spool_down_s=-1"],
             "`touchdown.spool_down_s`",
         ),

@@ -256,8 +256,6 @@ pub enum Missing {
     FirstFrame,
     /// Too few points tracked.
     TooFewTracks,
-    /// The deck around the target has been out of view too long to take points from.
-    DeckRegionLost,
     /// The tracked points do not determine `W`.
     FlowUndetermined,
 }
@@ -270,7 +268,6 @@ impl Missing {
             Self::TooFewCorners => "fewer than 3 corners",
             Self::FirstFrame => "first frame",
             Self::TooFewTracks => "too few tracked points",
-            Self::DeckRegionLost => "deck region lost",
             Self::FlowUndetermined => "flow undetermined",
         }
     }
@@ -332,15 +329,14 @@ enum FlowRegion {
         region: DeckRegion,
         measured_t_s: f64,
     },
-    /// The deck region was given up (no frame measured the target for
-    /// [`DECK_REGION_HOLD_S`]): no points, no `W`, until the target is seen again. The annulus
-    /// would be mostly sea, whose flow is not the deck's.
-    DeckLost,
 }
 
 /// How long a deck region is carried on the gyro and the flow while no frame measures the
 /// target (s): a view that loses the target at its edge for a few frames keeps its flow from
-/// the deck, and a longer loss does not carry a region that has drifted.
+/// the deck, and a longer loss does not carry a region that has drifted; the points then come
+/// from the annulus again. Giving no `W` instead would cost more than the sea's flow does: near
+/// the deck, where the markers can drop out for seconds, the view is all deck and the
+/// annulus's flow is right, while a flow carried on the IMU that long is not.
 pub const DECK_REGION_HOLD_S: f64 = 1.0;
 
 /// The pipeline with its buffers: one per camera stream.
@@ -507,22 +503,20 @@ impl Perception {
                     },
                     config.lk.levels.max(2),
                 );
-                let deck = match previous.as_ref().map(|p| p.flow_region) {
-                    Some(FlowRegion::Annulus) => Some(None),
-                    Some(FlowRegion::Deck { region, .. }) => Some(Some(region)),
-                    Some(FlowRegion::DeckLost) | None => None,
-                };
-                match (&previous, deck) {
-                    (Some(previous), Some(deck)) => select_points(
+                match &previous {
+                    Some(previous) => select_points(
                         &config.selection,
                         grid,
                         &previous.eta_in_body,
-                        deck.as_ref(),
+                        match &previous.flow_region {
+                            FlowRegion::Annulus => None,
+                            FlowRegion::Deck { region, .. } => Some(region),
+                        },
                         before,
                         points,
                         selection_scratch,
                     ),
-                    _ => points.clear(),
+                    None => points.clear(),
                 }
             },
         );
@@ -667,9 +661,7 @@ impl Perception {
                     inner_rad: config.selection.inner_rad,
                     outer_rad: config.selection.outer_rad,
                 };
-                if previous.flow_region == FlowRegion::DeckLost {
-                    Err(Missing::DeckRegionLost)
-                } else if points_tracked < config.min_tracked_points {
+                if points_tracked < config.min_tracked_points {
                     Err(Missing::TooFewTracks)
                 } else if context.interval_s.is_nan() || context.interval_s <= 0.0 {
                     // Frames at the same time (or out of order) give no rate.
@@ -708,8 +700,7 @@ impl Perception {
                     ),
                     measured_t_s,
                 },
-                Some(FlowRegion::Deck { .. } | FlowRegion::DeckLost) => FlowRegion::DeckLost,
-                Some(FlowRegion::Annulus) | None => FlowRegion::Annulus,
+                _ => FlowRegion::Annulus,
             },
             _ => FlowRegion::Annulus,
         };

@@ -21,6 +21,7 @@ pub(crate) struct RawController {
     k3_mps: f64,
     w_d_per_s: f64,
     disturbance_time_constant_s: f64,
+    vertical_disturbance_time_constant_s: f64,
     autopilot_lag_s: f64,
     max_disturbance_mps2: f64,
     deck_feedforward: bool,
@@ -46,6 +47,7 @@ impl Default for RawController {
             k3_mps: g.k3_mps,
             w_d_per_s: g.w_d_per_s,
             disturbance_time_constant_s: o.time_constant_s,
+            vertical_disturbance_time_constant_s: o.vertical_time_constant_s,
             autopilot_lag_s: o.autopilot_lag_s,
             max_disturbance_mps2: o.max_mps2,
             deck_feedforward: sea.deck_feedforward,
@@ -78,6 +80,7 @@ pub(crate) fn validate(
             let sea = SeaLaw {
                 observer: DisturbanceObserverConfig {
                     time_constant_s: c.disturbance_time_constant_s,
+                    vertical_time_constant_s: c.vertical_disturbance_time_constant_s,
                     autopilot_lag_s: c.autopilot_lag_s,
                     max_mps2: c.max_disturbance_mps2,
                 },
