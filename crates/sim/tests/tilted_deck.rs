@@ -262,11 +262,15 @@ fn the_deck_hides_the_sea_behind_it_and_the_sea_shows_past_its_edge() {
     assert!(b > r + 40, "sea {r} {b}");
 }
 
+/// How many pixels of `frame` have the colour `is`.
+fn pixels_where(frame: &RgbImage, is: impl Fn([i32; 3]) -> bool) -> usize {
+    frame.pixels().filter(|p| is(p.0.map(i32::from))).count()
+}
+
 #[test]
 fn a_pad_that_dips_below_the_mean_sea_level_is_still_seen_and_not_the_water() {
     // The stern's heave and pitch take the pad 0.5 m below the flat sea's mean level; the
-    // camera 1.1 m over it still sees the pad (grey and red) where it looks at it, and the sea
-    // past the deck's edge.
+    // camera 1.1 m over it still sees the pad (grey and red), not the water.
     let renderer = renderer(SeaSurface::Level { down_m: 0.0 });
     let view = CameraView {
         world_from_body: UnitQuaternion::identity(),
@@ -277,22 +281,10 @@ fn a_pad_that_dips_below_the_mean_sea_level_is_still_seen_and_not_the_water() {
     };
     let mut frame = RgbImage::new(1, 1);
     renderer.render_rgb(&[view], 0, &mut frame);
-    let blue = (0..480)
-        .flat_map(|v| (0..640).map(move |u| (u, v)))
-        .filter(|&(u, v)| {
-            let [r, _, b] = frame.get_pixel(u, v).0.map(i32::from);
-            b > r + 40
-        })
-        .count();
+    let blue = pixels_where(&frame, |[r, _, b]| b > r + 40);
     assert_eq!(blue, 0, "{blue} pixels of water over the pad");
     // 1.1 m up, the 1 m square fills much of the view.
-    let red = (0..480)
-        .flat_map(|v| (0..640).map(move |u| (u, v)))
-        .filter(|&(u, v)| {
-            let [r, g, _] = frame.get_pixel(u, v).0.map(i32::from);
-            r > g + 80
-        })
-        .count();
+    let red = pixels_where(&frame, |[r, g, _]| r > g + 80);
     assert!(red > 640 * 480 / 8, "{red} red pixels");
     // Over a pad above the sea the same view is unchanged where the pad is.
     let above = CameraView {
