@@ -182,7 +182,7 @@ fn write_outputs(
 /// format of `perceive`'s measurements where they overlap (the same numbers for the same frame).
 fn vision_csv(frames: &[FrameRecord]) -> String {
     let mut text = String::from(
-        "t_ns,t_s,q_x,q_y,q_z,w_x,w_y,w_z,height_m,points_tracked,landmarks_seen,\
+        "t_ns,t_s,q_x,q_y,q_z,w_x,w_y,w_z,height_m,points_tracked,landmarks_seen,markers_seen,\
          true_q_x,true_q_y,true_q_z,true_w_x,true_w_y,true_w_z,true_height_m,\
          w_x_without_derotation,w_y_without_derotation,w_z_without_derotation\n",
     );
@@ -192,7 +192,7 @@ fn vision_csv(frames: &[FrameRecord]) -> String {
     };
     for f in frames {
         text.push_str(&format!(
-            "{},{:?},{},{},{},{},{},{},{},{:?},{}\n",
+            "{},{:?},{},{},{},{},{},{},{},{},{:?},{}\n",
             f.stamp_ns,
             f.stamp_ns as f64 / 1e9,
             vector(f.centroid_q),
@@ -201,6 +201,7 @@ fn vision_csv(frames: &[FrameRecord]) -> String {
                 .map_or_else(|| "NaN".to_string(), |h| format!("{h:?}")),
             f.points_tracked,
             f.corners_seen,
+            f.markers_seen,
             vector(Some(f.true_centroid_q)),
             vector(Some(f.true_flow_w_per_s)),
             f.true_height_m,

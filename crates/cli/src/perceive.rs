@@ -248,7 +248,7 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut rows = String::from(
-        "t_ns,t_s,q_x,q_y,q_z,w_x,w_y,w_z,eta_x,eta_y,eta_z,height_m,points_tracked,landmarks_seen,estimator\n",
+        "t_ns,t_s,q_x,q_y,q_z,w_x,w_y,w_z,eta_x,eta_y,eta_z,height_m,points_tracked,landmarks_seen,markers_seen,estimator\n",
     );
     let mut tracks = args
         .tracks
@@ -319,7 +319,7 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
             Err(_) => "NaN,NaN,NaN".to_string(),
         };
         rows.push_str(&format!(
-            "{},{t_s:?},{},{},{:?},{:?},{:?},{},{},{},{}\n",
+            "{},{t_s:?},{},{},{:?},{:?},{:?},{},{},{},{},{}\n",
             f.stamp_ns,
             vector(&m.q_in_body),
             vector(&m.w_in_body_per_s),
@@ -330,6 +330,7 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
                 .map_or_else(|_| "NaN".to_string(), |h| format!("{h:?}")),
             m.points_tracked,
             m.landmarks_seen,
+            m.markers_seen,
             m.estimator.name()
         ));
         if let Err(reason) = m.q_in_body {

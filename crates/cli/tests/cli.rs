@@ -415,7 +415,7 @@ fn perceive_measures_a_recording_one_row_per_frame() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t_ns,t_s,q_x,q_y,q_z,w_x,w_y,w_z,eta_x,eta_y,eta_z,height_m,points_tracked,landmarks_seen,estimator"
+        "t_ns,t_s,q_x,q_y,q_z,w_x,w_y,w_z,eta_x,eta_y,eta_z,height_m,points_tracked,landmarks_seen,markers_seen,estimator"
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 16, "0.5 s at 30 frames/s");
@@ -427,7 +427,7 @@ fn perceive_measures_a_recording_one_row_per_frame() {
             w.is_finite() && row[12].parse::<usize>().unwrap() > 50,
             "{row:?}"
         );
-        assert_eq!(row[14], "wls");
+        assert_eq!(row[15], "wls");
     }
     assert!(
         stderr(&output).contains("ms per frame"),
@@ -583,6 +583,7 @@ fn perceive_on_a_land_recording_reproduces_the_loop_bit_for_bit() {
         "height_m",
         "points_tracked",
         "landmarks_seen",
+        "markers_seen",
     ];
     let mut with_q = 0;
     for (a, b) in in_loop.iter().zip(&offline) {

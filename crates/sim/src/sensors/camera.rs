@@ -46,6 +46,8 @@ pub struct FrameRecord {
     pub true_height_m: f64,
     /// Corners of the red square seen.
     pub corners_seen: usize,
+    /// AprilTag markers decoded (looked for only when the square is not whole in the view).
+    pub markers_seen: usize,
     /// Flow points tracked.
     pub points_tracked: usize,
 }
@@ -194,6 +196,7 @@ impl CameraSource {
             height_m: m.height_m.ok(),
             true_height_m: frame.truth.height_m(),
             corners_seen: m.landmarks_seen,
+            markers_seen: m.markers_seen,
             points_tracked: m.points_tracked,
         });
         pipeline
