@@ -434,8 +434,8 @@ mod tests {
         );
         let error_m = (region.centre_in_body_m - p).norm();
         assert!(error_m < 0.03, "{error_m}");
-        // Held instead, the region would be off by the whole second's move and turn.
-        assert!((start.centre_in_body_m - p).norm() > 1.0);
+        // Held instead, the region would be off by the whole second's move and turn (0.66 m).
+        assert!((start.centre_in_body_m - p).norm() > 0.5);
         // No flow known: only the turn, which keeps the distance.
         let turned = start.carried(&omega, None, &Vector3::z(), 1.0);
         assert!((turned.centre_in_body_m.norm() - start.centre_in_body_m.norm()).abs() < 1e-9);
