@@ -607,7 +607,7 @@ fn w_after_the_target_leaves(
 }
 
 #[test]
-fn the_flow_stays_on_the_deck_while_the_target_is_out_of_view_and_stops_when_the_region_is_old() {
+fn the_flow_stays_on_the_deck_while_the_target_is_out_of_view_then_returns_to_the_annulus() {
     let carried = w_after_the_target_leaves(Some(2.7));
     let lost: Vec<_> = carried
         .iter()
