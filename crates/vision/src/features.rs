@@ -12,7 +12,9 @@
 //! At sea the annulus is mostly water, and the sea does not move with the deck: its flow is
 //! not the deck's. Given a [`DeckRegion`] (the deck plane around the detected target, from the
 //! previous frame's `q`, height and η), the nodes are those whose rays meet the deck plane
-//! within the region's radius of the target instead: points on the deck only.
+//! within the region's radius of the target instead: points on the deck only. While no frame
+//! measures the target the perception carries the region on the gyro and the flow
+//! ([`DeckRegion::carried`]) for a second.
 
 use nalgebra::{Point2, Vector3};
 
