@@ -238,6 +238,7 @@ fn record_run(scenario: &Scenario, out_dir: &Path) -> anyhow::Result<(RunResult,
         intrinsics: *scenario.camera.model.intrinsics(),
         distortion: *scenario.camera.model.distortion(),
         camera_name: Some("deckland_sim".to_string()),
+        readout_s: scenario.camera.readout_s,
     };
     let mut writer = RecordingWriter::create(out_dir, &calibration, &meta)?;
     let mut sim = Simulation::recording(scenario).context("setting up the simulation")?;

@@ -204,6 +204,8 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
     settings.derotate &= !args.no_derotation;
     settings.predict_tracks &= !args.no_track_prediction;
     settings.markers |= args.markers;
+    // A rolling shutter's readout is the camera's: its calibration file says it.
+    settings.readout_s = recording.calibration.readout_s;
     let list = &recording.frame_list_path;
     let (first, last) = recording.imu_span_ns();
     for f in &recording.frames {

@@ -4,9 +4,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
-use image::{GrayImage, RgbImage};
+use image::RgbImage;
 
-use deckland_sim::camera::{exposure_views, scenario_renderer};
+use deckland_sim::camera::{record_track, scenario_renderer};
 use deckland_sim::{Scenario, TelemetryRecord};
 
 use crate::input_error;
@@ -47,28 +47,34 @@ fn render_frame(
     gray: bool,
     path: &Path,
 ) -> anyhow::Result<()> {
-    let views = exposure_views(
-        records,
-        time_s,
-        scenario.render.exposure_s,
-        scenario.render.blur_samples,
-    );
-    anyhow::ensure!(!views.is_empty(), "no pose at t = {time_s} s");
+    // The frame as the loop renders it: the rows' poses over the readout and the exposure
+    // (rolling shutter, motion blur), at the nominal gain (an auto-exposure's gain depends on
+    // the frames before).
+    let half_span_s = 0.5 * (scenario.render.exposure_s + scenario.camera.readout_s);
+    let track = record_track(records, time_s - half_span_s, time_s + half_span_s)
+        .with_context(|| format!("no pose at t = {time_s} s"))?;
     use image::ImageEncoder;
+    let mut frame = RgbImage::new(0, 0);
+    renderer.render_frame(&track, time_s, frame_index, 1.0, &mut frame);
     let mut file = PendingFile::create(path)?;
     let encoder = image::codecs::png::PngEncoder::new(&mut file);
     if gray {
-        let mut frame = GrayImage::new(0, 0);
-        renderer.render_gray(&views, frame_index, &mut frame);
+        // Rec. 601 luma, as the renderer's grey frames.
+        let luma: Vec<u8> = frame
+            .as_raw()
+            .chunks_exact(3)
+            .map(|p| {
+                let [r, g, b] = [p[0], p[1], p[2]].map(u32::from);
+                ((77 * r + 150 * g + 29 * b + 128) >> 8) as u8
+            })
+            .collect();
         encoder.write_image(
-            frame.as_raw(),
+            &luma,
             frame.width(),
             frame.height(),
             image::ExtendedColorType::L8,
         )
     } else {
-        let mut frame = RgbImage::new(0, 0);
-        renderer.render_rgb(&views, frame_index, &mut frame);
         encoder.write_image(
             frame.as_raw(),
             frame.width(),

@@ -74,9 +74,15 @@ impl CameraFrontEnd {
         let world_from_body = imu
             .attitude_at(stamp_ns)
             .ok_or(FlightError::NoAttitude { time_ns: stamp_ns })?;
+        // A rolling shutter's rows span half its readout either side of the stamp.
+        let half_readout_ns = (0.5 * self.perception.config().readout_s * 1e9).round() as Nanos;
         let context = FrameContext {
             gyro_mean_in_body_radps: imu
                 .mean_gyro(self.previous_stamp_ns.unwrap_or(stamp_ns), stamp_ns),
+            gyro_over_readout_in_body_radps: imu.mean_gyro(
+                stamp_ns.saturating_sub(half_readout_ns),
+                stamp_ns + half_readout_ns,
+            ),
             deck_normal_in_body: deck_normal_in_body(&world_from_body, &self.deck_normal_in_world),
         };
         // The pipeline's time in seconds, as the loop has always computed it (× 1e-9, which

@@ -167,6 +167,8 @@ impl RecordingMeta {
                         radius => radius,
                     },
                     markers: p.markers,
+                    // A camera's, not the pipeline's: from the calibration file.
+                    readout_s: 0.0,
                 })
             })
             .transpose()?;

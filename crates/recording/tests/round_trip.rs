@@ -30,6 +30,7 @@ fn calibration() -> CameraCalibration {
             k3: 1e-5,
         },
         camera_name: Some("test_cam".to_string()),
+        readout_s: 0.0125,
     }
 }
 

@@ -109,6 +109,7 @@ fn whole_pipeline(bencher: divan::Bencher) {
         let t = k as f64 / 30.0;
         let imu = FrameContext {
             gyro_mean_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
+            gyro_over_readout_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
             deck_normal_in_body: deck_normal_in_body(
                 &attitude((k % 2) as f64 / 30.0),
                 &LEVEL_DECK_NORMAL_IN_WORLD,

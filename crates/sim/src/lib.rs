@@ -43,10 +43,10 @@ pub use outcome::{LandingOutcome, RunResult, SimError, TouchdownReport};
 pub use records::{EstimateRecord, TelemetryRecord, write_estimates_csv, write_trajectory_csv};
 pub use rng::{RngStream, stream_rng};
 pub use scenario::{
-    BUILT_IN_SCENARIOS, CameraPipelineSpec, CameraSpec, DEFAULT_SCENARIO_TOML, DeckSpec,
-    InitialCondition, MeasurementSpec, Rates, RenderSpec, Scenario, ScenarioError, ScenarioSource,
-    ShipSpec, TouchdownLimits, TouchdownSpec, WindSpec, apply_override, built_in_names,
-    built_in_scenario,
+    AutoExposureSpec, BUILT_IN_SCENARIOS, CameraPipelineSpec, CameraSpec, DEFAULT_SCENARIO_TOML,
+    DeckSpec, GlintSpec, InitialCondition, MeasurementSpec, Rates, RenderSpec, Scenario,
+    ScenarioError, ScenarioSource, ShipSpec, TouchdownLimits, TouchdownSpec, WindSpec,
+    apply_override, built_in_names, built_in_scenario,
 };
 pub use schedule::RateSchedule;
 pub use sensors::gps::GpsSpec;

@@ -21,6 +21,8 @@ pub enum RngStream {
     Range = 6,
     /// Dryden turbulence.
     Turbulence = 7,
+    /// Which camera frames are lost.
+    FrameDrops = 8,
 }
 
 /// The generator for `stream` under `seed`: the ChaCha key is the seed and the stream id.

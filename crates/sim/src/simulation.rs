@@ -32,7 +32,7 @@ use deckland_vehicle::{AttitudeThrustSetpoint, RigidBodyState};
 use deckland_vessel::DeckMotion;
 use deckland_vision::perception::PerceptionConfig;
 
-use crate::camera::scenario_renderer;
+use crate::camera::{AutoExposure, scenario_renderer};
 use crate::contact::{ContactMonitor, SETTLE_TIMEOUT_S};
 use crate::margin::{MARGIN_MIN_HEIGHT_M, MarginSample, RunMargin};
 use crate::outcome::{LandingOutcome, RunResult, SimError, TouchdownReport};
@@ -40,7 +40,7 @@ use crate::records::{EstimateRecord, TelemetryRecord};
 use crate::rng::{RngStream, stream_rng};
 use crate::scenario::{MeasurementSpec, Scenario};
 use crate::schedule::RateSchedule;
-use crate::sensors::camera::{CameraPipeline, CameraSource};
+use crate::sensors::camera::{CameraBehaviour, CameraPipeline, CameraSource};
 use crate::sensors::gps::GpsSource;
 use crate::sensors::ideal::IdealSource;
 use crate::sensors::imu::Imu;
@@ -225,6 +225,7 @@ impl Simulation {
                     scenario_renderer(scenario),
                     pipeline.camera_hz,
                     timing.imu_time_offset_ns,
+                    camera_behaviour(scenario),
                     Some(CameraPipeline::new(
                         front_end(config),
                         without,
@@ -241,6 +242,7 @@ impl Simulation {
                 scenario_renderer(scenario),
                 scenario.camera.rate_hz.round().max(1.0) as u64,
                 0,
+                camera_behaviour(scenario),
                 None,
                 true,
             )
@@ -668,4 +670,19 @@ impl Simulation {
 /// Runs a scenario to touchdown, collision, abort or the end of its duration.
 pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
     Ok(Simulation::new(scenario)?.run())
+}
+
+/// How the scenario's camera takes frames beyond what the renderer draws.
+fn camera_behaviour(scenario: &Scenario) -> CameraBehaviour {
+    // The renderer's effects that stretch a frame over time (`CameraEffects::half_span_s`).
+    let half_span_s = 0.5 * (scenario.render.exposure_s + scenario.camera.readout_s);
+    CameraBehaviour {
+        half_span_ns: (half_span_s * 1e9).ceil() as u64,
+        drop_probability: scenario.camera.frame_drop_probability,
+        drop_rng: stream_rng(scenario.seed, RngStream::FrameDrops),
+        auto_exposure: scenario
+            .camera
+            .auto_exposure
+            .map(|ae| AutoExposure::new(ae.target_level, ae.rate)),
+    }
 }

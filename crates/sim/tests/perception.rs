@@ -90,6 +90,7 @@ fn process(
 ) -> FrameMeasurement {
     let imu = FrameContext {
         gyro_mean_in_body_radps,
+        gyro_over_readout_in_body_radps: gyro_mean_in_body_radps,
         deck_normal_in_body: deck_normal_in_body(&world_from_body, &LEVEL_DECK_NORMAL_IN_WORLD),
     };
     let rgb = RgbImageRef {

@@ -150,6 +150,7 @@ fn worst_errors(
                 k as f64,
                 &FrameContext {
                     gyro_mean_in_body_radps: Vector3::zeros(),
+                    gyro_over_readout_in_body_radps: Vector3::zeros(),
                     deck_normal_in_body: eta(view),
                 },
             )

@@ -60,6 +60,11 @@ pub struct PerceptionConfig {
     pub markers: bool,
     /// Marker detection settings.
     pub marker_detection: MarkerConfig,
+    /// Rolling shutter: the time from the first row's exposure to the last row's (s); the
+    /// frame's time is the middle row's. Every bearing the pipeline measures is moved from its
+    /// row's time to the frame's on the body's rate over the readout and the last `W`
+    /// ([`RowTimes`]); 0 is a global shutter.
+    pub readout_s: f64,
 }
 
 /// Where η, the deck plane's normal in body axes, comes from.
@@ -172,6 +177,8 @@ pub struct PerceptionSettings {
     pub deck_flow_radius_m: Option<f64>,
     /// `q` and the height from the markers too, as [`PerceptionConfig::markers`].
     pub markers: bool,
+    /// The camera's rolling-shutter readout (s), as [`PerceptionConfig::readout_s`].
+    pub readout_s: f64,
 }
 
 impl Default for PerceptionSettings {
@@ -188,6 +195,7 @@ impl Default for PerceptionSettings {
             deck_normal: c.deck_normal,
             deck_flow_radius_m: c.deck_flow_radius_m,
             markers: c.markers,
+            readout_s: c.readout_s,
         }
     }
 }
@@ -202,6 +210,7 @@ impl PerceptionSettings {
             deck_normal: self.deck_normal,
             deck_flow_radius_m: self.deck_flow_radius_m,
             markers: self.markers,
+            readout_s: self.readout_s,
             ..PerceptionConfig::default()
         }
         .with_estimator(self.estimator);
@@ -230,6 +239,7 @@ impl Default for PerceptionConfig {
             deck_flow_radius_m: None,
             markers: false,
             marker_detection: MarkerConfig::default(),
+            readout_s: 0.0,
         }
     }
 }
@@ -240,6 +250,9 @@ impl Default for PerceptionConfig {
 pub struct FrameContext {
     /// Gyro rate averaged over the interval since the previous frame (body, rad/s).
     pub gyro_mean_in_body_radps: Vector3<f64>,
+    /// Gyro rate averaged over this frame's readout (body, rad/s): what turns a row's bearings
+    /// to the frame's time with a rolling shutter (unused with a global shutter).
+    pub gyro_over_readout_in_body_radps: Vector3<f64>,
     /// η, the deck plane's normal in body axes at the frame's time, pointing toward the deck
     /// (`Rᵀe3` for a level deck and the attitude `R`).
     pub deck_normal_in_body: Vector3<f64>,
@@ -312,6 +325,8 @@ struct SecondHalf {
 
 struct PreviousFrame {
     t_s: f64,
+    /// How its rows' bearings move to its time.
+    row_times: RowTimes,
     eta_in_body: Vector3<f64>,
     /// `W` measured at that frame (its body axes), if any.
     flow_w_in_body_per_s: Option<Vector3<f64>>,
@@ -338,6 +353,73 @@ enum FlowRegion {
 /// the deck, where the markers can drop out for seconds, the view is all deck and the
 /// annulus's flow is right, while a flow carried on the IMU that long is not.
 pub const DECK_REGION_HOLD_S: f64 = 1.0;
+
+/// When each row of a rolling-shutter frame was exposed, and how its bearings move to the
+/// frame's time. A deck point's bearing moves as `ṗ = −Ω × p − cos θ π_p W` (the flow module's
+/// kinematics), so the bearing seen `τ` after the frame's time was `p + τ (Ω × p + cos θ π_p W)`
+/// at it, to first order (`τ` is at most half the readout). `Ω` is the gyro over the readout,
+/// `W` the last frame's (none: the rotation only).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowTimes {
+    /// First row to last row (s); 0: a global shutter.
+    pub readout_s: f64,
+    /// Rows in the image.
+    pub rows: usize,
+    /// The body's rate over the readout (rad/s).
+    pub rate_in_body_radps: Vector3<f64>,
+    /// The translational flow to move by (1/s), if known.
+    pub flow_w_in_body_per_s: Option<Vector3<f64>>,
+    /// The deck's normal (body axes).
+    pub eta_in_body: Vector3<f64>,
+}
+
+impl RowTimes {
+    /// A global shutter: every row at the frame's time.
+    pub fn global() -> Self {
+        Self {
+            readout_s: 0.0,
+            rows: 1,
+            rate_in_body_radps: Vector3::zeros(),
+            flow_w_in_body_per_s: None,
+            eta_in_body: Vector3::z(),
+        }
+    }
+
+    /// Whether every row is at the frame's time.
+    pub fn is_global(&self) -> bool {
+        self.readout_s <= 0.0 || self.rows < 2
+    }
+
+    /// The time of pixel row `y` (px, centres at whole numbers) after the frame's (s).
+    pub fn offset_s(&self, y: f64) -> f64 {
+        let last = (self.rows.max(2) - 1) as f64;
+        self.readout_s * (y.clamp(0.0, last) / last - 0.5)
+    }
+
+    /// The bearing seen at row `y`, moved to the frame's time.
+    pub fn to_frame_time(&self, bearing: &Vector3<f64>, y: f64) -> Vector3<f64> {
+        if self.is_global() {
+            return *bearing;
+        }
+        let mut rate = self.rate_in_body_radps.cross(bearing);
+        if let Some(w) = &self.flow_w_in_body_per_s {
+            rate += (w - bearing * bearing.dot(w)) * self.eta_in_body.dot(bearing);
+        }
+        (bearing + rate * self.offset_s(y)).normalize()
+    }
+
+    /// The pixel at which `pixel`'s bearing would be at the frame's time (`None`: it leaves
+    /// the lens model).
+    pub fn pixel_at_frame_time(
+        &self,
+        camera: &CameraModel,
+        mount: &CameraMount,
+        pixel: &Point2<f64>,
+    ) -> Option<Point2<f64>> {
+        let bearing = mount.direction_in_body(&camera.pixel_to_ray(pixel)?.into_inner());
+        camera.project(&(mount.camera_from_body * self.to_frame_time(&bearing, pixel.y)))
+    }
+}
 
 /// The pipeline with its buffers: one per camera stream.
 pub struct Perception {
@@ -479,6 +561,13 @@ impl Perception {
         let previous_region = previous.as_ref().map(|p| p.flow_region);
         let previous_flow = previous.as_ref().and_then(|p| p.flow_w_in_body_per_s);
         let previous_t_s = previous.as_ref().map(|p| p.t_s);
+        let row_times = RowTimes {
+            readout_s: config.readout_s,
+            rows: height,
+            rate_in_body_radps: imu.gyro_over_readout_in_body_radps,
+            flow_w_in_body_per_s: previous_flow.filter(|_| config.derotate),
+            eta_in_body: attitude_eta,
+        };
 
         // The lens the detectors see through, when the camera has distortion.
         let lens_camera = (!camera.distortion().is_none()).then_some(camera);
@@ -528,9 +617,19 @@ impl Perception {
         })?;
         let corners_px = square.map_or([None; 4], |s| s.corners_px);
         let landmarks_seen = corners_px.iter().filter(|c| c.is_some()).count();
+        // The corners where they were at the frame's time (a rolling shutter saw each at its
+        // row's).
+        let at_frame_time = |pixel: &Point2<f64>| {
+            if row_times.is_global() {
+                Some(*pixel)
+            } else {
+                row_times.pixel_at_frame_time(camera, mount, pixel)
+            }
+        };
+        let square_px = corners_px.map(|c| c.and_then(|c| at_frame_time(&c)));
         let image_plane = match config.deck_normal {
             DeckNormalSource::Attitude => None,
-            DeckNormalSource::Image { .. } => deck_normal_from_square(camera, mount, &corners_px),
+            DeckNormalSource::Image { .. } => deck_normal_from_square(camera, mount, &square_px),
         };
         let (eta, image_plane) = fused_deck_normal(config.deck_normal, &attitude_eta, image_plane);
         markers_found.clear();
@@ -552,7 +651,7 @@ impl Perception {
                     .corners_px
                     .iter()
                     .zip(&in_deck)
-                    .map(|(pixel, corner)| (*pixel, corner.xy())),
+                    .filter_map(|(pixel, corner)| Some((at_frame_time(pixel)?, corner.xy()))),
             );
         }
         let from_markers = (!landmarks.is_empty())
@@ -562,8 +661,8 @@ impl Perception {
             (Some((q, height_m)), _) => (Ok(q), Ok(height_m)),
             (None, None) => (Err(Missing::NoTarget), Err(Missing::NoTarget)),
             (None, Some(_)) => (
-                centroid_feature(camera, mount, &corners_px, &eta).ok_or(Missing::TooFewCorners),
-                height_from_square(camera, mount, &corners_px, &eta, config.square_side_m)
+                centroid_feature(camera, mount, &square_px, &eta).ok_or(Missing::TooFewCorners),
+                height_from_square(camera, mount, &square_px, &eta, config.square_side_m)
                     .ok_or(Missing::TooFewCorners),
             ),
         };
@@ -647,10 +746,13 @@ impl Perception {
                     if *s != TrackStatus::Tracked {
                         continue;
                     }
-                    let previous = bearing_in_body(camera, mount, Some(grid), a);
+                    let earlier = bearing_in_body(camera, mount, Some(grid), a);
                     let current = bearing_in_body(camera, mount, None, b);
-                    if let (Some(previous), Some(current)) = (previous, current) {
-                        pairs.push(BearingPair { previous, current });
+                    if let (Some(earlier), Some(current)) = (earlier, current) {
+                        pairs.push(BearingPair {
+                            previous: previous.row_times.to_frame_time(&earlier, f64::from(a.y)),
+                            current: row_times.to_frame_time(&current, f64::from(b.y)),
+                        });
                     }
                 }
                 points_tracked = pairs.len();
@@ -706,6 +808,11 @@ impl Perception {
         };
         self.previous = Some(PreviousFrame {
             t_s,
+            // Its rows move with the flow it measured.
+            row_times: RowTimes {
+                flow_w_in_body_per_s: w.ok().filter(|_| self.config.derotate),
+                ..row_times
+            },
             eta_in_body: eta,
             flow_w_in_body_per_s: w.ok(),
             flow_region,

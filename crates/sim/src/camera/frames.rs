@@ -2,12 +2,13 @@
 //! trajectory (interpolated between telemetry records, spread over the exposure for motion
 //! blur).
 
-use nalgebra::{UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 
 use deckland_core::GRAVITY_MPS2;
 
 use deckland_vehicle::EulerZyx;
 
+use super::effects::{CameraEffects, SunGlint, ViewTrack, interpolate_views};
 use super::render::{CameraView, RenderSettings, Renderer, SeaSurface};
 use crate::records::TelemetryRecord;
 use crate::scenario::{DeckSpec, Scenario};
@@ -19,6 +20,19 @@ pub fn scenario_renderer(scenario: &Scenario) -> Renderer {
         seed: scenario.seed,
         brightness_gain: scenario.render.brightness_gain,
         noise_std: scenario.render.noise_std,
+        effects: CameraEffects {
+            exposure_s: scenario.render.exposure_s,
+            readout_s: scenario.camera.readout_s,
+            // The sea's slopes grow with the wind (Cox–Munk's wind is at 12.5 m; ours at 20 ft,
+            // near enough for the glint's spread).
+            glint: scenario.render.glint.map(|g| {
+                let wind_mps = scenario
+                    .wind
+                    .as_ref()
+                    .map_or(0.0, |w| w.mean.speed_at_20_ft_mps);
+                SunGlint::new(g.sun_elevation_deg, g.sun_azimuth_deg, wind_mps, g.strength)
+            }),
+        },
         ..RenderSettings::default()
     };
     if let DeckSpec::Ship(ship) = &scenario.deck {
@@ -77,42 +91,20 @@ pub fn view_at(records: &[TelemetryRecord], time_s: f64) -> Option<CameraView> {
         return Some(b);
     }
     let s = ((time_s - a.time_s) / span).clamp(0.0, 1.0);
-    let attitude = a
-        .world_from_body
-        .try_slerp(&b.world_from_body, s, 1e-12)
-        .unwrap_or(b.world_from_body);
-    Some(CameraView {
-        world_from_body: UnitQuaternion::new_normalize(*attitude.quaternion()),
-        body_position_in_world_m: a
-            .body_position_in_world_m
-            .lerp(&b.body_position_in_world_m, s),
-        deck_position_in_world_m: a
-            .deck_position_in_world_m
-            .lerp(&b.deck_position_in_world_m, s),
-        world_from_deck: a
-            .world_from_deck
-            .try_slerp(&b.world_from_deck, s, 1e-12)
-            .unwrap_or(b.world_from_deck),
-        time_s,
-    })
+    Some(interpolate_views(&a, &b, s, time_s))
 }
 
-/// The views a frame taken at `time_s` integrates: one for a sharp frame, or `samples` spread
-/// evenly over the exposure `[time_s − exposure_s, time_s]` (clipped to the run's start).
-pub fn exposure_views(
-    records: &[TelemetryRecord],
-    time_s: f64,
-    exposure_s: f64,
-    samples: usize,
-) -> Vec<CameraView> {
-    if exposure_s <= 0.0 || samples <= 1 {
-        return view_at(records, time_s).into_iter().collect();
-    }
-    let start = records.first().map_or(time_s, |r| r.time_s);
-    (0..samples)
-        .filter_map(|k| {
-            let t = time_s - exposure_s * (1.0 - (k as f64 + 0.5) / samples as f64);
-            view_at(records, t.max(start))
-        })
-        .collect()
+/// The views of the records from `from_s` to `to_s` (and one either side), as a track for a
+/// frame whose rows or exposure span that time (the first or last record beyond the records'
+/// span); `None` without records.
+pub fn record_track(records: &[TelemetryRecord], from_s: f64, to_s: f64) -> Option<ViewTrack> {
+    let first = records
+        .partition_point(|r| r.time_s < from_s)
+        .saturating_sub(1);
+    let last = records.partition_point(|r| r.time_s <= to_s);
+    let views: Vec<CameraView> = records[first..(last + 1).min(records.len())]
+        .iter()
+        .map(record_view)
+        .collect();
+    (!views.is_empty()).then(|| ViewTrack::new(views))
 }

@@ -14,13 +14,17 @@
 //! centre, x toward the bow, turned by the ship's heading). Views carry the vehicle's pose and the
 //! deck's position and heading.
 
+mod effects;
 mod frames;
 mod noise;
 mod render;
 mod texture;
 mod truth;
 
-pub use frames::{exposure_views, scenario_renderer, view_at};
+pub use effects::{
+    AutoExposure, CameraEffects, SunGlint, ViewTrack, interpolate_views, mean_level,
+};
+pub use frames::{record_track, scenario_renderer, view_at};
 pub use render::{CameraView, RenderSettings, Renderer, SeaSurface};
 pub use texture::{Addressing, MipTexture};
 pub use truth::{

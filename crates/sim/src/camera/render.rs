@@ -4,14 +4,14 @@ use std::sync::{Arc, Mutex};
 
 use image::{GrayImage, RgbImage};
 use nalgebra::{Matrix3, Point2, UnitQuaternion, Vector2, Vector3};
-use rand::SeedableRng;
-use rand::rngs::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
 use deckland_vision::camera::{CameraModel, CameraMount};
 use deckland_vision::target::{Paint, TargetLayout};
 
+use super::effects::{
+    CameraEffects, NOISE_TABLE, NOISE_TABLE_SCALE, ViewTrack, noise_offset, noise_sample,
+};
 use super::noise::NoiseRow;
 use super::texture::{
     Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb, with_wide_vectors,
@@ -43,6 +43,8 @@ pub struct RenderSettings {
     /// removing the detail near the pixel's Nyquist limit that no real camera resolves (and
     /// that would otherwise make sub-pixel tracking depend on the texture's resampling).
     pub lod_bias: f64,
+    /// Motion blur, rolling shutter and sun glint (`camera::effects`).
+    pub effects: CameraEffects,
 }
 
 impl Default for RenderSettings {
@@ -57,6 +59,7 @@ impl Default for RenderSettings {
             brightness_gain: 1.0,
             noise_std: 0.0,
             lod_bias: 0.25,
+            effects: CameraEffects::default(),
         }
     }
 }
@@ -130,6 +133,62 @@ impl Lanes {
             &self.lod[..count],
             &mut self.colour[..count],
         );
+    }
+}
+
+/// The constants of the ray pass for one view, in f32: the geometry is worked in the deck
+/// frame (origin at the target centre, x toward the bow), metres within a few km of the target.
+#[derive(Debug, Clone, Copy)]
+struct ViewGeometry {
+    deck_from_camera: Matrix3<f32>,
+    camera_in_deck: Vector3<f32>,
+    /// The camera's height over the deck plane.
+    height: f32,
+    world_from_camera: Matrix3<f32>,
+    camera_from_target_in_world: Vector3<f32>,
+    /// The camera's height over the level sea.
+    sea_height: f32,
+    /// The deck's x axis in world axes.
+    bow: Vector2<f32>,
+    /// Sea texture coordinates of the target centre, reduced to one tile.
+    sea_origin: Vector2<f32>,
+    /// Toward the sun, in the axes the sea's rays are worked in (world for a level sea, the
+    /// deck's for a sea in the deck's plane).
+    toward_sun: Vector3<f32>,
+}
+
+/// The views of one row: at its time, and at the start and end of its exposure (the same
+/// three for sharp frames), with the water's own motion over the exposure.
+#[derive(Debug, Clone, Copy)]
+struct RowGeometry {
+    centre: ViewGeometry,
+    start: ViewGeometry,
+    end: ViewGeometry,
+    /// Where a point fixed in the sea at the start is at the end, relative to the target
+    /// centre at the end, less where it was relative to the target at the start (world m):
+    /// the target's motion less the sea's drift over the exposure.
+    sea_shift_m: Vector2<f32>,
+}
+
+/// The views of a frame's rows: one for a global shutter, one per row for a rolling one.
+enum FrameGeometry {
+    Global(RowGeometry),
+    Rolling {
+        rows: Vec<RowGeometry>,
+        width: usize,
+    },
+}
+
+impl FrameGeometry {
+    #[inline(always)]
+    fn for_chunk(&self, chunk: usize) -> &RowGeometry {
+        match self {
+            Self::Global(row) => row,
+            Self::Rolling { rows, width } => {
+                let row = (chunk * CHUNK + CHUNK / 2) / width;
+                &rows[row.min(rows.len() - 1)]
+            }
+        }
     }
 }
 
@@ -217,50 +276,12 @@ impl Renderer {
         )
     }
 
-    /// The packed colours of every pixel for one view, handed to `put` a run at a time with the
-    /// index of the run's first pixel.
-    #[inline(always)]
-    fn shade(&self, view: &CameraView, put: impl FnMut(usize, &[u32])) {
-        let chunks = self.rays.x.len().div_ceil(CHUNK);
-        self.shade_chunks(view, 0..chunks, put);
-    }
-
-    /// [`shade`](Self::shade) for the pixels of chunks `chunks` only.
-    fn shade_chunks(
-        &self,
-        view: &CameraView,
-        chunks: std::ops::Range<usize>,
-        put: impl FnMut(usize, &[u32]),
-    ) {
-        match self.settings.sea {
-            SeaSurface::DeckPlane => with_wide_vectors(
-                #[inline(always)]
-                || self.shade_scalar_code::<false>(view, 0.0, chunks, put),
-            ),
-            SeaSurface::Level { down_m } => with_wide_vectors(
-                #[inline(always)]
-                || self.shade_scalar_code::<true>(view, down_m, chunks, put),
-            ),
-        }
-    }
-
-    /// [`shade`](Self::shade)'s body, written as plain loops for the compiler to vectorise.
-    /// `SEA_LEVEL`: the sea is the level plane at world z `sea_down_m`, not the deck's plane.
-    #[inline(always)]
-    fn shade_scalar_code<const SEA_LEVEL: bool>(
-        &self,
-        view: &CameraView,
-        sea_down_m: f64,
-        chunks: std::ops::Range<usize>,
-        mut put: impl FnMut(usize, &[u32]),
-    ) {
-        // The geometry is worked in the deck frame (origin at the target centre, x toward the
-        // bow), in f32: metres within a few km of the target.
+    /// The ray pass's constants for `view`.
+    fn view_geometry(&self, view: &CameraView) -> ViewGeometry {
         let deck_from_world = view.world_from_deck.inverse();
         let deck_from_camera =
             (deck_from_world * view.world_from_body * self.mount.camera_from_body.inverse())
                 .to_rotation_matrix();
-        let rotation: Matrix3<f32> = deck_from_camera.matrix().cast::<f32>();
         let camera_in_world = view.body_position_in_world_m
             + view
                 .world_from_body
@@ -268,19 +289,16 @@ impl Renderer {
         let camera = deck_from_world
             .transform_vector(&(camera_in_world - view.deck_position_in_world_m))
             .cast::<f32>();
-        let height = -camera.z;
         // The level sea, worked in world axes about the target centre: the camera's height
         // above it, and the camera ray's rotation into world axes.
         let world_from_camera = (view.world_from_body * self.mount.camera_from_body.inverse())
             .to_rotation_matrix()
             .matrix()
             .cast::<f32>();
-        let camera_from_target_in_world =
-            (camera_in_world - view.deck_position_in_world_m).cast::<f32>();
-        let sea_height = (sea_down_m - camera_in_world.z) as f32;
-        let mw = world_from_camera;
-        // Deck axes in world axes, for the sea (which is textured in world coordinates).
-        let bow = (view.world_from_deck * Vector3::x()).xy().cast::<f32>();
+        let sea_down_m = match self.settings.sea {
+            SeaSurface::DeckPlane => 0.0,
+            SeaSurface::Level { down_m } => down_m,
+        };
         // Sea texture coordinates of the target centre, reduced to one tile (wrapping handles
         // the negative coordinates around it, and f32 keeps its precision near the target).
         let tile_m = self.sea_texel_m as f64 * self.sea.width() as f64;
@@ -288,16 +306,132 @@ impl Renderer {
             - self.settings.sea_drift_mps * view.time_s)
             .map(|c| c.rem_euclid(tile_m))
             / self.sea_texel_m as f64;
-        let sea_origin = sea_origin.cast::<f32>();
+        let toward_sun =
+            self.settings
+                .effects
+                .glint
+                .map_or(Vector3::zeros(), |g| match self.settings.sea {
+                    SeaSurface::DeckPlane => {
+                        deck_from_world.transform_vector(&g.toward_sun_in_world)
+                    }
+                    SeaSurface::Level { .. } => g.toward_sun_in_world,
+                });
+        ViewGeometry {
+            deck_from_camera: deck_from_camera.matrix().cast::<f32>(),
+            camera_in_deck: camera,
+            height: -camera.z,
+            world_from_camera,
+            camera_from_target_in_world: (camera_in_world - view.deck_position_in_world_m)
+                .cast::<f32>(),
+            sea_height: (sea_down_m - camera_in_world.z) as f32,
+            bow: (view.world_from_deck * Vector3::x()).xy().cast::<f32>(),
+            sea_origin: sea_origin.cast::<f32>(),
+            toward_sun: toward_sun.cast::<f32>(),
+        }
+    }
+
+    /// The views of a row seen at `time_s`: its exposure spans `exposure_s` around it.
+    fn row_geometry(&self, track: &ViewTrack, time_s: f64, exposure_s: f64) -> RowGeometry {
+        let centre_view = track.at(time_s);
+        let centre = self.view_geometry(&centre_view);
+        if exposure_s <= 0.0 {
+            return RowGeometry {
+                centre,
+                start: centre,
+                end: centre,
+                sea_shift_m: Vector2::zeros(),
+            };
+        }
+        let (start, end) = (
+            track.at(time_s - 0.5 * exposure_s),
+            track.at(time_s + 0.5 * exposure_s),
+        );
+        let shift = (end.deck_position_in_world_m - start.deck_position_in_world_m).xy()
+            - self.settings.sea_drift_mps * (end.time_s - start.time_s);
+        RowGeometry {
+            centre,
+            start: self.view_geometry(&start),
+            end: self.view_geometry(&end),
+            sea_shift_m: shift.cast::<f32>(),
+        }
+    }
+
+    /// The geometry of a frame at `time_s` along `track`, with the effects of the settings.
+    fn frame_geometry(&self, track: &ViewTrack, time_s: f64) -> FrameGeometry {
+        let effects = self.settings.effects;
+        let (w, h) = self.size();
+        if effects.readout_s <= 0.0 || h <= 1 {
+            return FrameGeometry::Global(self.row_geometry(track, time_s, effects.exposure_s));
+        }
+        // Row r is read `readout · r/(h − 1)` after the first; the frame's time is the middle's.
+        let rows = (0..h)
+            .map(|r| {
+                let offset_s = effects.readout_s * (f64::from(r) / f64::from(h - 1) - 0.5);
+                self.row_geometry(track, time_s + offset_s, effects.exposure_s)
+            })
+            .collect();
+        FrameGeometry::Rolling {
+            rows,
+            width: w as usize,
+        }
+    }
+
+    /// The packed colours of every pixel for one view, handed to `put` a run at a time with the
+    /// index of the run's first pixel.
+    #[inline(always)]
+    fn shade(&self, view: &CameraView, put: impl FnMut(usize, &[u32])) {
+        let centre = self.view_geometry(view);
+        let frame = FrameGeometry::Global(RowGeometry {
+            centre,
+            start: centre,
+            end: centre,
+            sea_shift_m: Vector2::zeros(),
+        });
+        let chunks = self.rays.x.len().div_ceil(CHUNK);
+        self.shade_chunks::<false>(&frame, 0..chunks, put);
+    }
+
+    /// [`shade`](Self::shade) for the pixels of chunks `chunks` only, with the rows' views of
+    /// `frame`; `EFFECTS` draws the motion blur and the glint.
+    fn shade_chunks<const EFFECTS: bool>(
+        &self,
+        frame: &FrameGeometry,
+        chunks: std::ops::Range<usize>,
+        put: impl FnMut(usize, &[u32]),
+    ) {
+        match self.settings.sea {
+            SeaSurface::DeckPlane => with_wide_vectors(
+                #[inline(always)]
+                || self.shade_scalar_code::<false, EFFECTS>(frame, chunks, put),
+            ),
+            SeaSurface::Level { .. } => with_wide_vectors(
+                #[inline(always)]
+                || self.shade_scalar_code::<true, EFFECTS>(frame, chunks, put),
+            ),
+        }
+    }
+
+    /// [`shade`](Self::shade)'s body, written as plain loops for the compiler to vectorise.
+    /// `SEA_LEVEL`: the sea is the level plane of the settings, not the deck's plane.
+    #[inline(always)]
+    fn shade_scalar_code<const SEA_LEVEL: bool, const EFFECTS: bool>(
+        &self,
+        frame: &FrameGeometry,
+        chunks: std::ops::Range<usize>,
+        mut put: impl FnMut(usize, &[u32]),
+    ) {
         let inverse_deck_texel = 1.0 / self.deck_texel_m;
         let inverse_sea_texel = 1.0 / self.sea_texel_m;
         let half = self.deck_half_size_m;
         let horizon = self.sky[0];
-        let m = rotation;
+        let glint = self.settings.effects.glint;
+        let glint_strength = glint.map_or(0.0, |g| g.strength as f32);
+        let inverse_slope_variance = glint.map_or(0.0, |g| 1.0 / g.slope_variance as f32);
         // Per chunk of pixels: the ray geometry first, in straight-line float code the compiler
         // vectorises, then each texture sampled in one batch, then the colours combined.
         let mut kind = [Surface::Invalid; CHUNK];
         let (mut coverage, mut sky_index) = ([0.0f32; CHUNK], [0u8; CHUNK]);
+        let mut glint_level = [0.0f32; CHUNK];
         let (mut deck_lanes, mut sea_lanes) = (Lanes::default(), Lanes::default());
         let (mut deck_slot, mut sea_slot) = ([0u8; CHUNK], [0u8; CHUNK]);
         let mut colours = [0u32; CHUNK];
@@ -313,6 +447,14 @@ impl Renderer {
             .skip(first)
             .take(count)
         {
+            let row = frame.for_chunk(chunk);
+            let g = &row.centre;
+            let (m, camera, height) = (g.deck_from_camera, g.camera_in_deck, g.height);
+            let (mw, sea_height) = (g.world_from_camera, g.sea_height);
+            let (camera_from_target_in_world, bow, sea_origin) =
+                (g.camera_from_target_in_world, g.bow, g.sea_origin);
+            let (start, end, sea_shift) = (&row.start, &row.end, row.sea_shift_m);
+            let sun = g.toward_sun;
             let n = ray_x.len();
             for k in 0..n.min(ray_y.len()).min(footprint_scale.len()) {
                 // The ray (x, y, 1): the plane's hit point does not depend on its length.
@@ -324,7 +466,27 @@ impl Renderer {
                 let (x, y) = (camera.x + t * dx, camera.y + t * dy);
                 // Footprint along the ray's stretched direction: α · distance / cos(incidence)
                 // = α |r|² t / d_z for the ray r = (x, y, 1) of angular size α.
-                let footprint = scale * t / dz;
+                let mut footprint = scale * t / dz;
+                // Where the ray meets the deck at the exposure's start and end, for the blur.
+                let deck_hit = |v: &ViewGeometry| {
+                    let n = v.deck_from_camera;
+                    let dx = n[(0, 0)] * rx + n[(0, 1)] * ry + n[(0, 2)];
+                    let dy = n[(1, 0)] * rx + n[(1, 1)] * ry + n[(1, 2)];
+                    let dz = n[(2, 0)] * rx + n[(2, 1)] * ry + n[(2, 2)];
+                    let t = v.height / dz;
+                    (v.camera_in_deck.x + t * dx, v.camera_in_deck.y + t * dy, dz)
+                };
+                let mut deck_motion = (0.0f32, 0.0f32);
+                if EFFECTS {
+                    // The blur widens the footprint by how far the pixel's deck point moves
+                    // over the exposure (in quadrature: the variances of two boxes add).
+                    let (xs, ys, dzs) = deck_hit(start);
+                    let (xe, ye, dze) = deck_hit(end);
+                    let seen = dzs > 1e-4 && dze > 1e-4;
+                    deck_motion = if seen { (xe - xs, ye - ys) } else { (0.0, 0.0) };
+                    let moved = deck_motion.0 * deck_motion.0 + deck_motion.1 * deck_motion.1;
+                    footprint = (footprint * footprint + moved).sqrt();
+                }
                 // How much of the footprint lies on the deck: the deck's edge is antialiased by
                 // blending deck and sea over one footprint around it.
                 let inside = (half.x - x.abs()).min(half.y - y.abs());
@@ -333,6 +495,8 @@ impl Renderer {
                 deck_lanes.v[k] = (half.x - x) * inverse_deck_texel;
                 let lod = fast_log2(footprint * inverse_deck_texel) + lod_bias;
                 deck_lanes.lod[k] = lod;
+                // The view ray in the sea's axes, for the glint.
+                let sea_ray;
                 if SEA_LEVEL {
                     // The ray in world axes meets the level sea; the deck, a freeboard above
                     // it, hides the sea wherever the ray meets it. Even when the deck's heave
@@ -343,6 +507,7 @@ impl Renderer {
                     let wx = mw[(0, 0)] * rx + mw[(0, 1)] * ry + mw[(0, 2)];
                     let wy = mw[(1, 0)] * rx + mw[(1, 1)] * ry + mw[(1, 2)];
                     let wz = mw[(2, 0)] * rx + mw[(2, 1)] * ry + mw[(2, 2)];
+                    sea_ray = (wx, wy, wz);
                     let ts = sea_height / wz;
                     let north = camera_from_target_in_world.x + ts * wx;
                     let east = camera_from_target_in_world.y + ts * wy;
@@ -362,11 +527,32 @@ impl Renderer {
                     };
                     sea_lanes.u[k] = sea_origin.y + east * inverse_sea_texel;
                     sea_lanes.v[k] = sea_origin.x + north * inverse_sea_texel;
-                    let sea_footprint = scale * ts / wz;
+                    let mut sea_footprint = scale * ts / wz;
+                    if EFFECTS {
+                        let sea_hit = |v: &ViewGeometry| {
+                            let n = v.world_from_camera;
+                            let wx = n[(0, 0)] * rx + n[(0, 1)] * ry + n[(0, 2)];
+                            let wy = n[(1, 0)] * rx + n[(1, 1)] * ry + n[(1, 2)];
+                            let wz = n[(2, 0)] * rx + n[(2, 1)] * ry + n[(2, 2)];
+                            let ts = v.sea_height / wz;
+                            let at = v.camera_from_target_in_world;
+                            (at.x + ts * wx, at.y + ts * wy, wz)
+                        };
+                        let (ns, es, wzs) = sea_hit(start);
+                        let (ne, ee, wze) = sea_hit(end);
+                        let (mn, me) = (ne - ns + sea_shift.x, ee - es + sea_shift.y);
+                        let moved = if wzs > 1e-4 && wze > 1e-4 {
+                            mn * mn + me * me
+                        } else {
+                            0.0
+                        };
+                        sea_footprint = (sea_footprint * sea_footprint + moved).sqrt();
+                    }
                     sea_lanes.lod[k] =
                         fast_log2(sea_footprint * inverse_deck_texel) + lod_bias + sea_lod_offset;
                     sky_index[k] = ((-wz).clamp(0.0, 1.0) * 64.0) as u8;
                 } else {
+                    sea_ray = (dx, dy, dz);
                     kind[k] = if scale <= 0.0 || height <= 0.0 {
                         // No ray, or a camera at or below the deck: nothing meaningful to see.
                         Surface::Invalid
@@ -386,7 +572,41 @@ impl Renderer {
                     sea_lanes.u[k] = sea_origin.y + east * inverse_sea_texel;
                     sea_lanes.v[k] = sea_origin.x + north * inverse_sea_texel;
                     sea_lanes.lod[k] = lod + sea_lod_offset;
+                    if EFFECTS {
+                        // The sea in the deck's plane moves under the pixel as the deck point
+                        // does, turned into world axes, less the water's own drift.
+                        let (mx, my) = deck_motion;
+                        let mn = bow.x * mx - bow.y * my + sea_shift.x;
+                        let me = bow.y * mx + bow.x * my + sea_shift.y;
+                        let sharp = scale * t / dz;
+                        let sea_footprint = (sharp * sharp + mn * mn + me * me).sqrt();
+                        sea_lanes.lod[k] = fast_log2(sea_footprint * inverse_deck_texel)
+                            + lod_bias
+                            + sea_lod_offset;
+                    }
                     sky_index[k] = ((-dz).clamp(0.0, 1.0) * 64.0) as u8;
+                }
+                if EFFECTS {
+                    // The glint: the facet that mirrors the sun into the camera has its normal
+                    // along the half vector h = sun + (toward the camera); its tilt θ from the
+                    // vertical has tan²θ = (h_x² + h_y²)/h_z², and Cox–Munk's slope density
+                    // falls as exp(−tan²θ/σ²) (here (1 + x/8)⁻⁸, within 5 % of it where it
+                    // shows). Up is −z.
+                    let (wx, wy, wz) = sea_ray;
+                    let inverse_length = 1.0 / (wx * wx + wy * wy + wz * wz).sqrt();
+                    let hx = sun.x - wx * inverse_length;
+                    let hy = sun.y - wy * inverse_length;
+                    let hz = sun.z - wz * inverse_length;
+                    let x = (hx * hx + hy * hy) / (hz * hz) * inverse_slope_variance * 0.125;
+                    let y = 1.0 + x;
+                    let y2 = y * y;
+                    let y4 = y2 * y2;
+                    let falloff = 1.0 / (y4 * y4);
+                    glint_level[k] = if hz < 0.0 {
+                        glint_strength * falloff
+                    } else {
+                        0.0
+                    };
                 }
             }
             let kinds = &kind[..n];
@@ -398,6 +618,11 @@ impl Renderer {
             }
             if kinds.iter().all(|&k| k == Surface::Sea) {
                 sea_lanes.sample(&self.sea, n);
+                if EFFECTS && glint.is_some() {
+                    for (colour, &level) in sea_lanes.colour[..n].iter_mut().zip(&glint_level) {
+                        *colour = with_glint(*colour, level);
+                    }
+                }
                 put(chunk * CHUNK, &sea_lanes.colour[..n]);
                 continue;
             }
@@ -418,7 +643,14 @@ impl Renderer {
             sea_lanes.sample(&self.sea, sea_count);
             for k in 0..n {
                 let deck = || deck_lanes.colour[usize::from(deck_slot[k])];
-                let sea = || sea_lanes.colour[usize::from(sea_slot[k])];
+                let sea = || {
+                    let colour = sea_lanes.colour[usize::from(sea_slot[k])];
+                    if EFFECTS && glint.is_some() {
+                        with_glint(colour, glint_level[k])
+                    } else {
+                        colour
+                    }
+                };
                 colours[k] = match kind[k] {
                     Surface::Invalid => 0,
                     Surface::Sky => self.sky[usize::from(sky_index[k])],
@@ -448,40 +680,31 @@ impl Renderer {
         sums
     }
 
-    fn sensor(&self, frame_index: u64) -> Option<(ChaCha8Rng, Normal<f32>)> {
-        (self.settings.noise_std > 0.0).then(|| {
-            let rng = ChaCha8Rng::seed_from_u64(
-                self.settings.seed ^ frame_index.wrapping_mul(0x9e37_79b9_7f4a_7c15),
-            );
-            let normal = Normal::new(0.0, 255.0 * self.settings.noise_std as f32)
-                .unwrap_or_else(|_| unreachable!("std > 0"));
-            (rng, normal)
-        })
+    /// Applies the gain and the sensor noise (value `index` of the frame reading the noise
+    /// table from `offset`) to one 8-bit value in its own scale.
+    #[inline(always)]
+    fn expose(&self, value: f32, gain: f32, offset: usize, index: usize) -> u8 {
+        let noise_scale = (255.0 * self.settings.noise_std) as f32 / NOISE_TABLE_SCALE;
+        let noise = noise_sample(&NOISE_TABLE, offset, index) * noise_scale;
+        (value * gain + noise).clamp(0.0, 255.0).round() as u8
     }
 
-    /// Applies exposure gain and sensor noise to one 8-bit value (in its own scale).
-    fn expose(&self, value: f32, noise: &mut Option<(ChaCha8Rng, Normal<f32>)>) -> u8 {
-        let mut v = value * self.settings.brightness_gain as f32;
-        if let Some((rng, normal)) = noise.as_mut() {
-            v += normal.sample(rng);
-        }
-        (v.clamp(0.0, 255.0) + 0.5) as u8
-    }
-
-    fn plain_sensor(&self) -> bool {
-        self.settings.noise_std <= 0.0 && self.settings.brightness_gain == 1.0
+    fn plain_sensor(&self, gain: f64) -> bool {
+        self.settings.noise_std <= 0.0 && self.settings.brightness_gain * gain == 1.0
     }
 
     /// Renders an RGB frame averaged over `views` (one view: sharp; several spread over the
-    /// exposure: motion blur) into `out`, resized if needed. `frame_index` seeds the sensor
-    /// noise, so a frame is reproducible.
+    /// exposure: motion blur, the reference for the one-pass blur of
+    /// [`render_frame`](Self::render_frame)) into `out`, resized if needed. `frame_index` seeds
+    /// the sensor noise, so a frame is reproducible. The glint and the rolling shutter are
+    /// [`render_frame`](Self::render_frame)'s only.
     pub fn render_rgb(&self, views: &[CameraView], frame_index: u64, out: &mut RgbImage) {
         let (w, h) = self.size();
         if out.dimensions() != (w, h) {
             *out = RgbImage::new(w, h);
         }
         let buffer: &mut [u8] = out;
-        if views.len() == 1 && self.plain_sensor() {
+        if views.len() == 1 && self.plain_sensor(1.0) {
             self.shade(&views[0], |start, colours| {
                 let pixels = buffer[3 * start..3 * (start + colours.len())].chunks_exact_mut(3);
                 for (pixel, &colour) in pixels.zip(colours) {
@@ -492,10 +715,11 @@ impl Renderer {
         }
         let sums = self.accumulate(views);
         let scale = 1.0 / views.len().max(1) as f32;
-        let mut noise = self.sensor(frame_index);
-        for (sum, pixel) in sums.iter().zip(buffer.chunks_exact_mut(3)) {
+        let gain = self.settings.brightness_gain as f32;
+        let offset = noise_offset(self.settings.seed, frame_index);
+        for (i, (sum, pixel)) in sums.iter().zip(buffer.chunks_exact_mut(3)).enumerate() {
             for c in 0..3 {
-                pixel[c] = self.expose(sum[c] as f32 * scale, &mut noise);
+                pixel[c] = self.expose(sum[c] as f32 * scale, gain, offset, 3 * i + c);
             }
         }
     }
@@ -504,7 +728,7 @@ impl Renderer {
     /// image split into bands shaded on rayon's threads. The pixels are the same whatever the
     /// number of threads.
     pub fn render_rgb_parallel(&self, view: &CameraView, frame_index: u64, out: &mut RgbImage) {
-        if !self.plain_sensor() {
+        if !self.plain_sensor(1.0) {
             self.render_rgb(std::slice::from_ref(view), frame_index, out);
             return;
         }
@@ -513,6 +737,64 @@ impl Renderer {
             *out = RgbImage::new(w, h);
         }
         let buffer: &mut [u8] = out;
+        let centre = self.view_geometry(view);
+        let frame = FrameGeometry::Global(RowGeometry {
+            centre,
+            start: centre,
+            end: centre,
+            sea_shift_m: Vector2::zeros(),
+        });
+        self.shade_bands::<false>(&frame, buffer, |pixel, _, colour| {
+            pixel.copy_from_slice(&unpack_rgb(colour));
+        });
+    }
+
+    /// Renders the frame a camera with the settings' effects takes at `time_s` on the views of
+    /// `track` (which must span the rows' exposures: [`CameraEffects::half_span_s`] either
+    /// side), at an exposure gain `gain` (an auto-exposure's) times the settings' brightness
+    /// gain, on rayon's threads. Without effects, noise or gain it is
+    /// [`render_rgb_parallel`](Self::render_rgb_parallel) of the view at `time_s`, bit for bit.
+    pub fn render_frame(
+        &self,
+        track: &ViewTrack,
+        time_s: f64,
+        frame_index: u64,
+        gain: f64,
+        out: &mut RgbImage,
+    ) {
+        let effects = self.settings.effects.any();
+        if !effects && self.plain_sensor(gain) {
+            self.render_rgb_parallel(&track.at(time_s), frame_index, out);
+            return;
+        }
+        let (w, h) = self.size();
+        if out.dimensions() != (w, h) {
+            *out = RgbImage::new(w, h);
+        }
+        let buffer: &mut [u8] = out;
+        let frame = self.frame_geometry(track, time_s);
+        let gain = (self.settings.brightness_gain * gain) as f32;
+        let offset = noise_offset(self.settings.seed, frame_index);
+        let sensor = |pixel: &mut [u8], index: usize, colour: u32| {
+            for (c, (value, byte)) in pixel.iter_mut().zip(unpack_rgb(colour)).enumerate() {
+                *value = self.expose(f32::from(byte), gain, offset, 3 * index + c);
+            }
+        };
+        if effects {
+            self.shade_bands::<true>(&frame, buffer, sensor);
+        } else {
+            self.shade_bands::<false>(&frame, buffer, sensor);
+        }
+    }
+
+    /// Shades `frame` into the RGB `buffer` in bands on rayon's threads, each pixel written by
+    /// `write(pixel, index, colour)`.
+    fn shade_bands<const EFFECTS: bool>(
+        &self,
+        frame: &FrameGeometry,
+        buffer: &mut [u8],
+        write: impl Fn(&mut [u8], usize, u32) + Sync,
+    ) {
         let chunks = self.rays.x.len().div_ceil(CHUNK);
         // A few bands per thread balance the sky/sea/deck mix between them.
         let bands = (4 * rayon::current_num_threads()).clamp(1, chunks.max(1));
@@ -524,14 +806,14 @@ impl Renderer {
             .for_each(|(band, pixels)| {
                 let first = band * chunks_per_band;
                 let base = first * CHUNK;
-                self.shade_chunks(
-                    view,
+                self.shade_chunks::<EFFECTS>(
+                    frame,
                     first..(first + chunks_per_band).min(chunks),
                     |start, colours| {
                         let offset = 3 * (start - base);
                         let out = pixels[offset..offset + 3 * colours.len()].chunks_exact_mut(3);
-                        for (pixel, &colour) in out.zip(colours) {
-                            pixel.copy_from_slice(&unpack_rgb(colour));
+                        for (k, (pixel, &colour)) in out.zip(colours).enumerate() {
+                            write(pixel, start + k, colour);
                         }
                     },
                 );
@@ -547,7 +829,7 @@ impl Renderer {
         let buffer: &mut [u8] = out;
         // Rec. 601 weights in 1/256: 77 R + 150 G + 29 B.
         let luma = |[r, g, b]: [u32; 3]| 77 * r + 150 * g + 29 * b;
-        if views.len() == 1 && self.plain_sensor() {
+        if views.len() == 1 && self.plain_sensor(1.0) {
             self.shade(&views[0], |start, colours| {
                 for (pixel, &colour) in buffer[start..start + colours.len()].iter_mut().zip(colours)
                 {
@@ -559,11 +841,23 @@ impl Renderer {
         }
         let sums = self.accumulate(views);
         let scale = 1.0 / (256.0 * views.len().max(1) as f32);
-        let mut noise = self.sensor(frame_index);
-        for (sum, pixel) in sums.iter().zip(buffer.iter_mut()) {
-            *pixel = self.expose(luma(*sum) as f32 * scale, &mut noise);
+        let gain = self.settings.brightness_gain as f32;
+        let offset = noise_offset(self.settings.seed, frame_index);
+        for (i, (sum, pixel)) in sums.iter().zip(buffer.iter_mut()).enumerate() {
+            *pixel = self.expose(luma(*sum) as f32 * scale, gain, offset, i);
         }
     }
+}
+
+/// The sun's glint over a sea colour: toward white by `level`, most on the water's bright
+/// ripples (the facets that catch it).
+#[inline(always)]
+fn with_glint(colour: u32, level: f32) -> u32 {
+    let blue = ((colour >> 16) & 0xff) as f32;
+    // The sea's blue runs from 61 to 133: its brightest fifth sparkles.
+    let sparkle = ((blue - 105.0) * (1.0 / 20.0)).clamp(0.0, 1.0);
+    let weight = (level * (0.2 + 0.8 * sparkle)).clamp(0.0, 1.0);
+    blend_packed(colour, 0x00ff_ffff, (weight * 256.0) as u32)
 }
 
 /// The ray of every pixel centre, structure-of-arrays so that the shading loop loads whole

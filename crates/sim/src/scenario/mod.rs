@@ -28,12 +28,12 @@ pub use error::ScenarioError;
 use error::{check, invalid};
 pub use overrides::apply_override;
 pub use resolve::{ScenarioSource, built_in_names};
-pub use sections::camera::CameraSpec;
+pub use sections::camera::{AutoExposureSpec, CameraSpec};
 pub use sections::deck::{DeckSpec, ShipSpec};
 pub use sections::initial::InitialCondition;
 pub use sections::measurement::{CameraPipelineSpec, MeasurementSpec};
 pub use sections::rates::Rates;
-pub use sections::render::RenderSpec;
+pub use sections::render::{GlintSpec, RenderSpec};
 pub use sections::touchdown::{TouchdownLimits, TouchdownSpec};
 pub use sections::wind::WindSpec;
 
@@ -272,13 +272,17 @@ fn validate(
     }
 
     let camera = sections::camera::validate(&raw.camera, origin, base_dir)?;
-    let measurement = sections::measurement::validate(
+    let mut measurement = sections::measurement::validate(
         &raw.measurement,
         camera.rate_hz,
         target.square_side_m,
         target.deck_size_m,
         origin,
     )?;
+    // The pipeline knows its camera's rolling shutter, as a calibration file tells `perceive`.
+    if let MeasurementSpec::Camera { pipeline, .. } = &mut measurement {
+        pipeline.perception.readout_s = camera.readout_s;
+    }
     // Ideal actuators set the attitude outright each outer-loop tick: the body has no rates for
     // an IMU to measure, so the gyro (derotation, propagation) would read zero.
     if actuation == Actuation::IdealForce && !matches!(measurement, MeasurementSpec::Ideal { .. }) {

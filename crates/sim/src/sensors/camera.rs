@@ -12,12 +12,14 @@ use std::time::Instant;
 
 use image::RgbImage;
 use nalgebra::Vector3;
+use rand::RngExt;
+use rand::rngs::ChaCha8Rng;
 
 use deckland_flight::{CameraFrontEnd, FlightStack, ImuBuffer};
 use deckland_ibvs::FrameFeatures;
 use deckland_vision::image::RgbImageRef;
 
-use crate::camera::{CameraView, Renderer};
+use crate::camera::{AutoExposure, CameraView, Renderer, ViewTrack, mean_level};
 use crate::schedule::RateSchedule;
 use crate::sensors::MeasurementSource;
 use crate::sensors::latency::LatencyQueue;
@@ -74,6 +76,26 @@ pub struct RecordedFrame {
     pub image: RgbImage,
 }
 
+/// A frame exposed but not yet read out: its last rows are still being exposed.
+struct ExposingFrame {
+    index: u64,
+    exposure_ns: u64,
+    stamp_ns: u64,
+    truth: TruthSnapshot,
+}
+
+/// How the camera takes its frames beyond the renderer: the span of a frame's rows and
+/// exposures, lost frames and the auto-exposure.
+pub(crate) struct CameraBehaviour {
+    /// How long before and after a frame's time its rows see (ns): half the readout and half
+    /// the exposure.
+    pub(crate) half_span_ns: u64,
+    /// Each frame is lost with this probability, drawn from `drop_rng`.
+    pub(crate) drop_probability: f64,
+    pub(crate) drop_rng: ChaCha8Rng,
+    pub(crate) auto_exposure: Option<AutoExposure>,
+}
+
 /// A rendered frame waiting for the IMU to reach its stamp (a camera clock ahead of the
 /// IMU's).
 struct WaitingFrame {
@@ -117,6 +139,10 @@ pub(crate) struct CameraSource {
     renderer: Renderer,
     schedule: RateSchedule,
     imu_time_offset_ns: i64,
+    behaviour: CameraBehaviour,
+    /// The views of the last ticks, for frames whose rows or exposure span them.
+    history: VecDeque<CameraView>,
+    exposing: VecDeque<ExposingFrame>,
     pipeline: Option<CameraPipeline>,
     /// The image buffer of a frame already measured (no allocation per frame).
     spare: RgbImage,
@@ -134,6 +160,7 @@ impl CameraSource {
         renderer: Renderer,
         rate_hz: u64,
         imu_time_offset_ns: i64,
+        behaviour: CameraBehaviour,
         pipeline: Option<CameraPipeline>,
         record: bool,
     ) -> Self {
@@ -141,6 +168,9 @@ impl CameraSource {
             renderer,
             schedule: RateSchedule::new(rate_hz),
             imu_time_offset_ns,
+            behaviour,
+            history: VecDeque::new(),
+            exposing: VecDeque::new(),
             pipeline,
             spare: RgbImage::new(1, 1),
             frame_index: 0,
@@ -209,31 +239,78 @@ impl MeasurementSource for CameraSource {
     /// Takes a frame if one is due, and measures the frames whose stamps the IMU has reached.
     fn sense(&mut self, truth: &TruthSnapshot, imu: &ImuBuffer) {
         let now_ns = truth.time_ns;
+        let view = CameraView {
+            world_from_body: truth.body.world_from_body,
+            body_position_in_world_m: truth.body.position_in_world_m,
+            deck_position_in_world_m: truth.deck.position_in_world_m,
+            world_from_deck: truth.deck.world_from_deck,
+            time_s: now_ns as f64 * 1e-9,
+        };
+        let half_span_ns = self.behaviour.half_span_ns;
+        if half_span_ns > 0 {
+            // Keep the views a frame's rows may still need (a frame is read out `half_span`
+            // after its time, and its first rows saw `half_span` before it).
+            self.history.push_back(view);
+            while self
+                .history
+                .get(1)
+                .is_some_and(|v| v.time_s * 1e9 < now_ns as f64 - 2.0 * half_span_ns as f64 - 2e6)
+            {
+                self.history.pop_front();
+            }
+        }
         // A camera clock behind the IMU's starts once its timestamps reach the run's start.
         let stamp = now_ns.checked_add_signed(self.imu_time_offset_ns);
         if self.schedule.poll(now_ns)
             && let Some(stamp_ns) = stamp
         {
-            let view = CameraView {
-                world_from_body: truth.body.world_from_body,
-                body_position_in_world_m: truth.body.position_in_world_m,
-                deck_position_in_world_m: truth.deck.position_in_world_m,
-                world_from_deck: truth.deck.world_from_deck,
-                time_s: now_ns as f64 * 1e-9,
+            let dropped = self.behaviour.drop_probability > 0.0
+                && self.behaviour.drop_rng.random::<f64>() < self.behaviour.drop_probability;
+            if !dropped {
+                self.exposing.push_back(ExposingFrame {
+                    index: self.frame_index,
+                    exposure_ns: now_ns,
+                    stamp_ns,
+                    truth: *truth,
+                });
+            }
+            self.frame_index += 1;
+        }
+        // Frames whose last row has been read out are rendered.
+        while self
+            .exposing
+            .front()
+            .is_some_and(|frame| frame.exposure_ns + half_span_ns <= now_ns)
+        {
+            let Some(frame) = self.exposing.pop_front() else {
+                break;
             };
+            let track = if half_span_ns > 0 {
+                ViewTrack::new(self.history.iter().copied().collect())
+            } else {
+                ViewTrack::still(view)
+            };
+            let gain = self.behaviour.auto_exposure.map_or(1.0, |ae| ae.gain());
             let started = Instant::now();
             let mut image = std::mem::replace(&mut self.spare, RgbImage::new(0, 0));
-            self.renderer
-                .render_rgb_parallel(&view, self.frame_index, &mut image);
+            self.renderer.render_frame(
+                &track,
+                frame.exposure_ns as f64 * 1e-9,
+                frame.index,
+                gain,
+                &mut image,
+            );
+            if let Some(ae) = self.behaviour.auto_exposure.as_mut() {
+                ae.meter(mean_level(&image));
+            }
             self.times.render_s += started.elapsed().as_secs_f64();
             self.waiting.push_back(WaitingFrame {
-                index: self.frame_index,
-                exposure_ns: now_ns,
-                stamp_ns,
-                truth: *truth,
+                index: frame.index,
+                exposure_ns: frame.exposure_ns,
+                stamp_ns: frame.stamp_ns,
+                truth: frame.truth,
                 image,
             });
-            self.frame_index += 1;
         }
         while self
             .waiting

@@ -12,8 +12,10 @@
 //! OpenCV's files start with a `%YAML:1.0` (OpenCV 4) or `%YAML 1.2` (OpenCV 5) line and tag the
 //! matrices `!!opencv-matrix`; both are accepted. Other keys (`camera_name`,
 //! `rectification_matrix`, `projection_matrix`, …) are ignored. A file without
-//! `distortion_coefficients` describes a camera without distortion. The input is text: reading
-//! the file is the caller's business.
+//! `distortion_coefficients` describes a camera without distortion. One key is deckland's own:
+//! `rolling_shutter_readout_ms`, the time from the first row's exposure to the last row's of a
+//! rolling-shutter camera (absent or 0: a global shutter; ROS's readers ignore it). The input is
+//! text: reading the file is the caller's business.
 
 use yaml_rust2::{Yaml, YamlLoader};
 
@@ -30,6 +32,8 @@ pub struct CameraCalibration {
     pub distortion: BrownConrady,
     /// `camera_name`, when the file has one.
     pub camera_name: Option<String>,
+    /// `rolling_shutter_readout_ms`, in seconds (0: a global shutter).
+    pub readout_s: f64,
 }
 
 fn field_error(field: &str, message: impl Into<String>) -> VisionError {
@@ -257,10 +261,31 @@ impl CameraCalibration {
                 }
             }
         };
+        let readout = &document["rolling_shutter_readout_ms"];
+        let readout_ms = if readout.is_badvalue() {
+            0.0
+        } else {
+            match number(readout) {
+                Some(ms) if ms.is_finite() && (0.0..=1000.0).contains(&ms) => ms,
+                Some(ms) => {
+                    return Err(field_error(
+                        "rolling_shutter_readout_ms",
+                        format!("{ms} is out of range: [0, 1000] ms"),
+                    ));
+                }
+                None => {
+                    return Err(field_error(
+                        "rolling_shutter_readout_ms",
+                        "expected a number of milliseconds",
+                    ));
+                }
+            }
+        };
         let calibration = Self {
             intrinsics,
             distortion,
             camera_name: document["camera_name"].as_str().map(str::to_string),
+            readout_s: readout_ms / 1e3,
         };
         // Range checks on the numbers, reported with the file's field names.
         calibration.model().map_err(|e| match e {
@@ -301,19 +326,25 @@ impl CameraCalibration {
             .chars()
             .filter(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '-')
             .collect();
-        format!(
-            "image_width: {w}\nimage_height: {h}\ncamera_name: {name}\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [{fx:?}, 0, {cx:?}, 0, {fy:?}, {cy:?}, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{k1:?}, {k2:?}, {p1:?}, {p2:?}, {k3:?}]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [{fx:?}, 0, {cx:?}, 0, 0, {fy:?}, {cy:?}, 0, 0, 0, 1, 0]\n",
-            w = k.width_px,
-            h = k.height_px,
-            fx = k.fx_px,
-            fy = k.fy_px,
-            cx = k.cx_px,
-            cy = k.cy_px,
-            k1 = d.k1,
-            k2 = d.k2,
-            p1 = d.p1,
-            p2 = d.p2,
-            k3 = d.k3,
-        )
+        let readout = if self.readout_s > 0.0 {
+            format!("rolling_shutter_readout_ms: {:?}\n", self.readout_s * 1e3)
+        } else {
+            String::new()
+        };
+        readout
+            + &format!(
+                "image_width: {w}\nimage_height: {h}\ncamera_name: {name}\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [{fx:?}, 0, {cx:?}, 0, {fy:?}, {cy:?}, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{k1:?}, {k2:?}, {p1:?}, {p2:?}, {k3:?}]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [{fx:?}, 0, {cx:?}, 0, 0, {fy:?}, {cy:?}, 0, 0, 0, 1, 0]\n",
+                w = k.width_px,
+                h = k.height_px,
+                fx = k.fx_px,
+                fy = k.fy_px,
+                cx = k.cx_px,
+                cy = k.cy_px,
+                k1 = d.k1,
+                k2 = d.k2,
+                p1 = d.p1,
+                p2 = d.p2,
+                k3 = d.k3,
+            )
     }
 }

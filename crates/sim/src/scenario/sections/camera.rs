@@ -13,6 +13,12 @@
 //! mount_position_m = [0.0, 0.0, 0.0]         # optical centre in the body frame (FRD)
 //! mount_rotation_deg = [0.0, 0.0, 0.0]       # roll, pitch, yaw of the camera from straight
 //!                                            # down (ZYX, body axes); pitch > 0 looks ahead
+//! readout_ms = 0.0                # rolling shutter: first row to last row (0: global shutter;
+//!                                 # default: the calibration file's, else 0)
+//! frame_drop_probability = 0.0    # each frame lost with this probability
+//! auto_exposure = false           # the gain follows each frame's mean level
+//! auto_exposure_target = 0.45     # the mean level it aims at (fraction of full scale)
+//! auto_exposure_rate = 0.3        # the fraction of the log-gain error corrected per frame
 //! ```
 
 use std::path::Path;
@@ -45,6 +51,11 @@ pub(crate) struct RawCamera {
     rate_hz: f64,
     mount_position_m: [f64; 3],
     mount_rotation_deg: [f64; 3],
+    readout_ms: Option<f64>,
+    frame_drop_probability: f64,
+    auto_exposure: bool,
+    auto_exposure_target: f64,
+    auto_exposure_rate: f64,
 }
 
 impl Default for RawCamera {
@@ -63,6 +74,11 @@ impl Default for RawCamera {
             rate_hz: 30.0,
             mount_position_m: [0.0; 3],
             mount_rotation_deg: [0.0; 3],
+            readout_ms: None,
+            frame_drop_probability: 0.0,
+            auto_exposure: false,
+            auto_exposure_target: 0.45,
+            auto_exposure_rate: 0.3,
         }
     }
 }
@@ -76,6 +92,21 @@ pub struct CameraSpec {
     pub mount: CameraMount,
     /// Frame rate (Hz).
     pub rate_hz: f64,
+    /// Rolling shutter: the first row's exposure to the last row's (s); 0: a global shutter.
+    pub readout_s: f64,
+    /// The probability that a frame is lost (never reaches the flight computer).
+    pub frame_drop_probability: f64,
+    /// The auto-exposure, if the gain follows the frames: its target level and rate.
+    pub auto_exposure: Option<AutoExposureSpec>,
+}
+
+/// A camera's auto-exposure (`camera::AutoExposure`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutoExposureSpec {
+    /// The mean level it aims at (fraction of full scale).
+    pub target_level: f64,
+    /// The fraction of the log-gain error corrected per frame.
+    pub rate: f64,
 }
 
 /// The default camera: 640 × 480 with a 90° horizontal field of view and mild barrel
@@ -112,6 +143,8 @@ pub(crate) fn validate(
     origin: &str,
     base_dir: Option<&Path>,
 ) -> Result<CameraSpec, ScenarioError> {
+    // A calibration file may say its rolling shutter's readout.
+    let mut calibrated_readout_s = 0.0;
     let model = match &raw.calibration_file {
         Some(file) => {
             for (key, present) in [
@@ -157,6 +190,7 @@ pub(crate) fn validate(
                     format!("must be a valid camera_info file: {e}"),
                 )
             })?;
+            calibrated_readout_s = calibration.readout_s;
             calibration.model().in_scenario(origin)?
         }
         None => {
@@ -282,9 +316,54 @@ pub(crate) fn validate(
         camera_from_body: default.camera_from_body * tilt.inverse(),
         camera_position_in_body_m: Vector3::from(position),
     };
+    let readout_s = check(
+        origin,
+        "camera.readout_ms",
+        raw.readout_ms.unwrap_or(calibrated_readout_s * 1e3),
+        0.0,
+        1000.0 / rate_hz,
+        &format!(
+            "[0, {}] ms (at most the frame interval)",
+            deckland_core::display_number(1000.0 / rate_hz)
+        ),
+    )? / 1e3;
+    let frame_drop_probability = check(
+        origin,
+        "camera.frame_drop_probability",
+        raw.frame_drop_probability,
+        0.0,
+        0.9,
+        "[0, 0.9]",
+    )?;
+    let auto_exposure = raw
+        .auto_exposure
+        .then(|| -> Result<AutoExposureSpec, ScenarioError> {
+            Ok(AutoExposureSpec {
+                target_level: check(
+                    origin,
+                    "camera.auto_exposure_target",
+                    raw.auto_exposure_target,
+                    0.05,
+                    0.95,
+                    "[0.05, 0.95]",
+                )?,
+                rate: check(
+                    origin,
+                    "camera.auto_exposure_rate",
+                    raw.auto_exposure_rate,
+                    0.01,
+                    1.0,
+                    "[0.01, 1]",
+                )?,
+            })
+        })
+        .transpose()?;
     Ok(CameraSpec {
         model,
         mount,
         rate_hz,
+        readout_s,
+        frame_drop_probability,
+        auto_exposure,
     })
 }

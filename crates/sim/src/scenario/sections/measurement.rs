@@ -378,6 +378,8 @@ pub(crate) fn validate(
                             ),
                         },
                         markers: m.markers,
+                        // Set from the camera's readout (`scenario::validate`).
+                        readout_s: 0.0,
                     },
                     compare_without_derotation: m.compare_without_derotation,
                 },
