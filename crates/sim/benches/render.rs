@@ -57,3 +57,56 @@ fn gray(bencher: divan::Bencher, (width, height): (u32, u32)) {
     let mut frame = GrayImage::new(width, height);
     bencher.bench_local(|| r.render_gray(&[view()], 0, divan::black_box(&mut frame)));
 }
+
+/// The camera effects of `patrol-ss4` one at a time and together, a 640 × 480 frame of a
+/// vehicle turning at 1 rad/s and flying at 5 m/s over a level sea 2 m below the deck, on one
+/// thread (`render_frame`'s bands on a one-thread pool).
+#[divan::bench(args = ["none", "blur", "rolling", "glint", "noise", "all"])]
+fn effects(bencher: divan::Bencher, effect: &str) {
+    use deckland_sim::camera::{CameraEffects, SeaSurface, SunGlint, ViewTrack};
+    let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
+    let model = CameraModel::new(k, BrownConrady::none()).unwrap();
+    let glint = Some(SunGlint::new(50.0, 210.0, 8.0, 0.8));
+    let mut settings = RenderSettings {
+        sea: SeaSurface::Level { down_m: 2.0 },
+        ..RenderSettings::default()
+    };
+    match effect {
+        "blur" => settings.effects.exposure_s = 0.008,
+        "rolling" => settings.effects.readout_s = 0.025,
+        "glint" => settings.effects.glint = glint,
+        "noise" => settings.noise_std = 0.01,
+        "all" => {
+            settings.effects = CameraEffects {
+                exposure_s: 0.008,
+                readout_s: 0.025,
+                glint,
+            };
+            settings.noise_std = 0.01;
+        }
+        _ => {}
+    }
+    let r = Renderer::new(
+        model,
+        CameraMount::default(),
+        &TargetLayout::paper_default(),
+        settings,
+    );
+    let at = |t: f64| CameraView {
+        world_from_body: UnitQuaternion::from_euler_angles(0.1, 0.12 + t, 0.3),
+        body_position_in_world_m: Vector3::new(-0.4 + 5.0 * t, 0.3, -4.0),
+        deck_position_in_world_m: Vector3::new(5.0 * t, 0.0, 0.0),
+        world_from_deck: UnitQuaternion::identity(),
+        time_s: 1.0 + t,
+    };
+    let track = ViewTrack::new((-20..=20).map(|ms| at(f64::from(ms) * 1e-3)).collect());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let mut frame = RgbImage::new(640, 480);
+    let gain = if effect == "all" { 1.1 } else { 1.0 };
+    bencher.bench_local(|| {
+        pool.install(|| r.render_frame(&track, 1.0, 0, gain, divan::black_box(&mut frame)))
+    });
+}

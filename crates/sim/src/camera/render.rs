@@ -17,6 +17,9 @@ use super::texture::{
     Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb, with_wide_vectors,
 };
 
+/// The most a pixel's point moves over an exposure, for its blur (m).
+const MAX_BLUR_M: f32 = 0.5;
+
 /// Rays longer than this (m) see the horizon haze, not the sea.
 const FAR_M: f32 = 5_000.0;
 
@@ -432,6 +435,9 @@ impl Renderer {
         let mut kind = [Surface::Invalid; CHUNK];
         let (mut coverage, mut sky_index) = ([0.0f32; CHUNK], [0u8; CHUNK]);
         let mut glint_level = [0.0f32; CHUNK];
+        let exposure = self.settings.effects.exposure_s > 0.0;
+        // Squared motion over the exposure of each pixel's deck and sea points (m²).
+        let (mut deck_blur, mut sea_blur) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
         let (mut deck_lanes, mut sea_lanes) = (Lanes::default(), Lanes::default());
         let (mut deck_slot, mut sea_slot) = ([0u8; CHUNK], [0u8; CHUNK]);
         let mut colours = [0u32; CHUNK];
@@ -453,9 +459,44 @@ impl Renderer {
             let (mw, sea_height) = (g.world_from_camera, g.sea_height);
             let (camera_from_target_in_world, bow, sea_origin) =
                 (g.camera_from_target_in_world, g.bow, g.sea_origin);
-            let (start, end, sea_shift) = (&row.start, &row.end, row.sea_shift_m);
-            let sun = g.toward_sun;
             let n = ray_x.len();
+            if EFFECTS && exposure {
+                // Motion blur: how far each pixel's deck point and sea point move over the
+                // exposure (squared), from the row's views at its start and end.
+                let (start, end, sea_shift) = (&row.start, &row.end, row.sea_shift_m);
+                let (ms, me) = (start.deck_from_camera, end.deck_from_camera);
+                let (ws, we) = (start.world_from_camera, end.world_from_camera);
+                for k in 0..n.min(ray_y.len()) {
+                    let (rx, ry) = (ray_x[k], ray_y[k]);
+                    let hit = |m: &Matrix3<f32>, camera: &Vector3<f32>, height: f32| {
+                        let dx = m[(0, 0)] * rx + m[(0, 1)] * ry + m[(0, 2)];
+                        let dy = m[(1, 0)] * rx + m[(1, 1)] * ry + m[(1, 2)];
+                        let dz = m[(2, 0)] * rx + m[(2, 1)] * ry + m[(2, 2)];
+                        let t = height / dz.max(1e-4);
+                        (camera.x + t * dx, camera.y + t * dy)
+                    };
+                    let (xs, ys) = hit(&ms, &start.camera_in_deck, start.height);
+                    let (xe, ye) = hit(&me, &end.camera_in_deck, end.height);
+                    let (mx, my) = (xe - xs, ye - ys);
+                    // Capped at half a metre: a ray grazing the plane at one end would smear
+                    // the whole horizon.
+                    deck_blur[k] = (mx * mx + my * my).min(MAX_BLUR_M * MAX_BLUR_M);
+                    let (mn, me_) = if SEA_LEVEL {
+                        let (ns, es) = hit(
+                            &ws,
+                            &start.camera_from_target_in_world,
+                            start.sea_height,
+                        );
+                        let (ne, ee) = hit(&we, &end.camera_from_target_in_world, end.sea_height);
+                        (ne - ns, ee - es)
+                    } else {
+                        // The sea in the deck's plane: the deck point's motion in world axes.
+                        (bow.x * mx - bow.y * my, bow.y * mx + bow.x * my)
+                    };
+                    let (mn, me_) = (mn + sea_shift.x, me_ + sea_shift.y);
+                    sea_blur[k] = (mn * mn + me_ * me_).min(MAX_BLUR_M * MAX_BLUR_M);
+                }
+            }
             for k in 0..n.min(ray_y.len()).min(footprint_scale.len()) {
                 // The ray (x, y, 1): the plane's hit point does not depend on its length.
                 let (rx, ry, scale) = (ray_x[k], ray_y[k], footprint_scale[k]);
@@ -467,25 +508,10 @@ impl Renderer {
                 // Footprint along the ray's stretched direction: α · distance / cos(incidence)
                 // = α |r|² t / d_z for the ray r = (x, y, 1) of angular size α.
                 let mut footprint = scale * t / dz;
-                // Where the ray meets the deck at the exposure's start and end, for the blur.
-                let deck_hit = |v: &ViewGeometry| {
-                    let n = v.deck_from_camera;
-                    let dx = n[(0, 0)] * rx + n[(0, 1)] * ry + n[(0, 2)];
-                    let dy = n[(1, 0)] * rx + n[(1, 1)] * ry + n[(1, 2)];
-                    let dz = n[(2, 0)] * rx + n[(2, 1)] * ry + n[(2, 2)];
-                    let t = v.height / dz;
-                    (v.camera_in_deck.x + t * dx, v.camera_in_deck.y + t * dy, dz)
-                };
-                let mut deck_motion = (0.0f32, 0.0f32);
                 if EFFECTS {
-                    // The blur widens the footprint by how far the pixel's deck point moves
-                    // over the exposure (in quadrature: the variances of two boxes add).
-                    let (xs, ys, dzs) = deck_hit(start);
-                    let (xe, ye, dze) = deck_hit(end);
-                    let seen = dzs > 1e-4 && dze > 1e-4;
-                    deck_motion = if seen { (xe - xs, ye - ys) } else { (0.0, 0.0) };
-                    let moved = deck_motion.0 * deck_motion.0 + deck_motion.1 * deck_motion.1;
-                    footprint = (footprint * footprint + moved).sqrt();
+                    // The blur widens the footprint by the motion over the exposure (in
+                    // quadrature: the variances of two boxes add).
+                    footprint = (footprint * footprint + deck_blur[k]).sqrt();
                 }
                 // How much of the footprint lies on the deck: the deck's edge is antialiased by
                 // blending deck and sea over one footprint around it.
@@ -495,8 +521,6 @@ impl Renderer {
                 deck_lanes.v[k] = (half.x - x) * inverse_deck_texel;
                 let lod = fast_log2(footprint * inverse_deck_texel) + lod_bias;
                 deck_lanes.lod[k] = lod;
-                // The view ray in the sea's axes, for the glint.
-                let sea_ray;
                 if SEA_LEVEL {
                     // The ray in world axes meets the level sea; the deck, a freeboard above
                     // it, hides the sea wherever the ray meets it. Even when the deck's heave
@@ -507,7 +531,6 @@ impl Renderer {
                     let wx = mw[(0, 0)] * rx + mw[(0, 1)] * ry + mw[(0, 2)];
                     let wy = mw[(1, 0)] * rx + mw[(1, 1)] * ry + mw[(1, 2)];
                     let wz = mw[(2, 0)] * rx + mw[(2, 1)] * ry + mw[(2, 2)];
-                    sea_ray = (wx, wy, wz);
                     let ts = sea_height / wz;
                     let north = camera_from_target_in_world.x + ts * wx;
                     let east = camera_from_target_in_world.y + ts * wy;
@@ -529,30 +552,12 @@ impl Renderer {
                     sea_lanes.v[k] = sea_origin.x + north * inverse_sea_texel;
                     let mut sea_footprint = scale * ts / wz;
                     if EFFECTS {
-                        let sea_hit = |v: &ViewGeometry| {
-                            let n = v.world_from_camera;
-                            let wx = n[(0, 0)] * rx + n[(0, 1)] * ry + n[(0, 2)];
-                            let wy = n[(1, 0)] * rx + n[(1, 1)] * ry + n[(1, 2)];
-                            let wz = n[(2, 0)] * rx + n[(2, 1)] * ry + n[(2, 2)];
-                            let ts = v.sea_height / wz;
-                            let at = v.camera_from_target_in_world;
-                            (at.x + ts * wx, at.y + ts * wy, wz)
-                        };
-                        let (ns, es, wzs) = sea_hit(start);
-                        let (ne, ee, wze) = sea_hit(end);
-                        let (mn, me) = (ne - ns + sea_shift.x, ee - es + sea_shift.y);
-                        let moved = if wzs > 1e-4 && wze > 1e-4 {
-                            mn * mn + me * me
-                        } else {
-                            0.0
-                        };
-                        sea_footprint = (sea_footprint * sea_footprint + moved).sqrt();
+                        sea_footprint = (sea_footprint * sea_footprint + sea_blur[k]).sqrt();
                     }
                     sea_lanes.lod[k] =
                         fast_log2(sea_footprint * inverse_deck_texel) + lod_bias + sea_lod_offset;
                     sky_index[k] = ((-wz).clamp(0.0, 1.0) * 64.0) as u8;
                 } else {
-                    sea_ray = (dx, dy, dz);
                     kind[k] = if scale <= 0.0 || height <= 0.0 {
                         // No ray, or a camera at or below the deck: nothing meaningful to see.
                         Surface::Invalid
@@ -573,40 +578,36 @@ impl Renderer {
                     sea_lanes.v[k] = sea_origin.x + north * inverse_sea_texel;
                     sea_lanes.lod[k] = lod + sea_lod_offset;
                     if EFFECTS {
-                        // The sea in the deck's plane moves under the pixel as the deck point
-                        // does, turned into world axes, less the water's own drift.
-                        let (mx, my) = deck_motion;
-                        let mn = bow.x * mx - bow.y * my + sea_shift.x;
-                        let me = bow.y * mx + bow.x * my + sea_shift.y;
                         let sharp = scale * t / dz;
-                        let sea_footprint = (sharp * sharp + mn * mn + me * me).sqrt();
-                        sea_lanes.lod[k] = fast_log2(sea_footprint * inverse_deck_texel)
-                            + lod_bias
-                            + sea_lod_offset;
+                        let sea_footprint = (sharp * sharp + sea_blur[k]).sqrt();
+                        sea_lanes.lod[k] =
+                            fast_log2(sea_footprint * inverse_deck_texel) + lod_bias + sea_lod_offset;
                     }
                     sky_index[k] = ((-dz).clamp(0.0, 1.0) * 64.0) as u8;
                 }
-                if EFFECTS {
-                    // The glint: the facet that mirrors the sun into the camera has its normal
-                    // along the half vector h = sun + (toward the camera); its tilt θ from the
-                    // vertical has tan²θ = (h_x² + h_y²)/h_z², and Cox–Munk's slope density
-                    // falls as exp(−tan²θ/σ²) (here (1 + x/8)⁻⁸, within 5 % of it where it
-                    // shows). Up is −z.
-                    let (wx, wy, wz) = sea_ray;
+            }
+            if EFFECTS && glint.is_some() {
+                // The glint: the facet that mirrors the sun into the camera has its normal
+                // along the half vector h = sun + (toward the camera); its tilt θ from the
+                // vertical has tan²θ = (h_x² + h_y²)/h_z², and Cox–Munk's slope density falls
+                // as exp(−tan²θ/σ²) (here (1 + x/8)⁻⁸, within 5 % of it where it shows). Up
+                // is −z, in world axes for a level sea, the deck's for a sea in its plane.
+                let r = if SEA_LEVEL { mw } else { m };
+                let sun = g.toward_sun;
+                for k in 0..n.min(ray_y.len()) {
+                    let (rx, ry) = (ray_x[k], ray_y[k]);
+                    let wx = r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)];
+                    let wy = r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)];
+                    let wz = r[(2, 0)] * rx + r[(2, 1)] * ry + r[(2, 2)];
                     let inverse_length = 1.0 / (wx * wx + wy * wy + wz * wz).sqrt();
                     let hx = sun.x - wx * inverse_length;
                     let hy = sun.y - wy * inverse_length;
                     let hz = sun.z - wz * inverse_length;
                     let x = (hx * hx + hy * hy) / (hz * hz) * inverse_slope_variance * 0.125;
-                    let y = 1.0 + x;
-                    let y2 = y * y;
+                    let y2 = (1.0 + x) * (1.0 + x);
                     let y4 = y2 * y2;
-                    let falloff = 1.0 / (y4 * y4);
-                    glint_level[k] = if hz < 0.0 {
-                        glint_strength * falloff
-                    } else {
-                        0.0
-                    };
+                    let level = glint_strength / (y4 * y4);
+                    glint_level[k] = if hz < 0.0 { level } else { 0.0 };
                 }
             }
             let kinds = &kind[..n];
@@ -686,7 +687,7 @@ impl Renderer {
     fn expose(&self, value: f32, gain: f32, offset: usize, index: usize) -> u8 {
         let noise_scale = (255.0 * self.settings.noise_std) as f32 / NOISE_TABLE_SCALE;
         let noise = noise_sample(&NOISE_TABLE, offset, index) * noise_scale;
-        (value * gain + noise).clamp(0.0, 255.0).round() as u8
+        ((value * gain + noise).clamp(0.0, 255.0) + 0.5) as u8
     }
 
     fn plain_sensor(&self, gain: f64) -> bool {
@@ -744,8 +745,10 @@ impl Renderer {
             end: centre,
             sea_shift_m: Vector2::zeros(),
         });
-        self.shade_bands::<false>(&frame, buffer, |pixel, _, colour| {
-            pixel.copy_from_slice(&unpack_rgb(colour));
+        self.shade_bands::<false>(&frame, buffer, |bytes, _, colours| {
+            for (pixel, &colour) in bytes.chunks_exact_mut(3).zip(colours) {
+                pixel.copy_from_slice(&unpack_rgb(colour));
+            }
         });
     }
 
@@ -763,6 +766,9 @@ impl Renderer {
         out: &mut RgbImage,
     ) {
         let effects = self.settings.effects.any();
+        // The rolling shutter needs no more than each row's view; blur and glint a pass each.
+        let effects_in_pass =
+            self.settings.effects.exposure_s > 0.0 || self.settings.effects.glint.is_some();
         if !effects && self.plain_sensor(gain) {
             self.render_rgb_parallel(&track.at(time_s), frame_index, out);
             return;
@@ -773,27 +779,55 @@ impl Renderer {
         }
         let buffer: &mut [u8] = out;
         let frame = self.frame_geometry(track, time_s);
+        let plain = self.plain_sensor(gain);
         let gain = (self.settings.brightness_gain * gain) as f32;
         let offset = noise_offset(self.settings.seed, frame_index);
-        let sensor = |pixel: &mut [u8], index: usize, colour: u32| {
-            for (c, (value, byte)) in pixel.iter_mut().zip(unpack_rgb(colour)).enumerate() {
-                *value = self.expose(f32::from(byte), gain, offset, 3 * index + c);
+        // In integer arithmetic, 8 fraction bits: the gain, and the levels per noise table unit.
+        let gain_q8 = (gain * 256.0).round().clamp(0.0, 65_535.0) as i32;
+        let noise_q8 = ((255.0 * self.settings.noise_std) as f32 / NOISE_TABLE_SCALE * 256.0)
+            .round() as i32;
+        let table: &[i8] = &NOISE_TABLE;
+        // A run of pixels: unpacked, then (unless the sensor is plain) gain and noise on every
+        // value, in straight integer loops the compiler vectorises.
+        let sensor = |bytes: &mut [u8], first_value: usize, colours: &[u32]| {
+            for (pixel, &colour) in bytes.chunks_exact_mut(3).zip(colours) {
+                pixel.copy_from_slice(&unpack_rgb(colour));
+            }
+            if plain {
+                return;
+            }
+            let start = (offset + first_value) & (table.len() - 1);
+            let expose = |value: &mut u8, noise: i8| {
+                let v = i32::from(*value) * gain_q8 + i32::from(noise) * noise_q8 + 128;
+                *value = (v >> 8).clamp(0, 255) as u8;
+            };
+            match table.get(start..start + bytes.len()) {
+                Some(noise) => {
+                    for (value, &noise) in bytes.iter_mut().zip(noise) {
+                        expose(value, noise);
+                    }
+                }
+                None => {
+                    for (k, value) in bytes.iter_mut().enumerate() {
+                        expose(value, table[(start + k) & (table.len() - 1)]);
+                    }
+                }
             }
         };
-        if effects {
+        if effects_in_pass {
             self.shade_bands::<true>(&frame, buffer, sensor);
         } else {
             self.shade_bands::<false>(&frame, buffer, sensor);
         }
     }
 
-    /// Shades `frame` into the RGB `buffer` in bands on rayon's threads, each pixel written by
-    /// `write(pixel, index, colour)`.
+    /// Shades `frame` into the RGB `buffer` in bands on rayon's threads, each run of pixels
+    /// written by `write(bytes, index of its first value, colours)`.
     fn shade_bands<const EFFECTS: bool>(
         &self,
         frame: &FrameGeometry,
         buffer: &mut [u8],
-        write: impl Fn(&mut [u8], usize, u32) + Sync,
+        write: impl Fn(&mut [u8], usize, &[u32]) + Sync,
     ) {
         let chunks = self.rays.x.len().div_ceil(CHUNK);
         // A few bands per thread balance the sky/sea/deck mix between them.
@@ -811,10 +845,11 @@ impl Renderer {
                     first..(first + chunks_per_band).min(chunks),
                     |start, colours| {
                         let offset = 3 * (start - base);
-                        let out = pixels[offset..offset + 3 * colours.len()].chunks_exact_mut(3);
-                        for (k, (pixel, &colour)) in out.zip(colours).enumerate() {
-                            write(pixel, start + k, colour);
-                        }
+                        write(
+                            &mut pixels[offset..offset + 3 * colours.len()],
+                            3 * start,
+                            colours,
+                        );
                     },
                 );
             });
