@@ -17,6 +17,12 @@ use super::texture::{
     Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb, with_wide_vectors,
 };
 
+/// The share of the squared motion over the exposure added to a pixel's squared footprint:
+/// a mip level's filter is wider than a box of its texel's size, so a box of the motion's
+/// length adds less than its square (the share matches the blur of views averaged over the
+/// exposure, a test says how closely).
+const BLUR_WEIGHT: f32 = 0.25;
+
 /// The most a pixel's point moves over an exposure, for its blur (m).
 const MAX_BLUR_M: f32 = 0.5;
 
@@ -173,23 +179,27 @@ struct RowGeometry {
     sea_shift_m: Vector2<f32>,
 }
 
-/// The views of a frame's rows: one for a global shutter, one per row for a rolling one.
+/// The views of a frame's rows: one for a global shutter, one per band of
+/// [`ROLLING_BAND_ROWS`] rows for a rolling one.
 enum FrameGeometry {
     Global(RowGeometry),
     Rolling {
-        rows: Vec<RowGeometry>,
+        bands: Vec<RowGeometry>,
         width: usize,
     },
 }
+
+/// Rows that share their views in a rolling-shutter frame.
+const ROLLING_BAND_ROWS: u32 = 8;
 
 impl FrameGeometry {
     #[inline(always)]
     fn for_chunk(&self, chunk: usize) -> &RowGeometry {
         match self {
             Self::Global(row) => row,
-            Self::Rolling { rows, width } => {
+            Self::Rolling { bands, width } => {
                 let row = (chunk * CHUNK + CHUNK / 2) / width;
-                &rows[row.min(rows.len() - 1)]
+                &bands[(row / ROLLING_BAND_ROWS as usize).min(bands.len() - 1)]
             }
         }
     }
@@ -367,14 +377,19 @@ impl Renderer {
             return FrameGeometry::Global(self.row_geometry(track, time_s, effects.exposure_s));
         }
         // Row r is read `readout · r/(h − 1)` after the first; the frame's time is the middle's.
-        let rows = (0..h)
-            .map(|r| {
-                let offset_s = effects.readout_s * (f64::from(r) / f64::from(h - 1) - 0.5);
+        // Each band of rows takes the views at its middle row's time (a 20 ms readout over 480
+        // rows moves a band's time by 0.2 ms at most: a tenth of a pixel at 1 rad/s).
+        let bands = h.div_ceil(ROLLING_BAND_ROWS);
+        let rows = (0..bands)
+            .map(|band| {
+                let first = band * ROLLING_BAND_ROWS;
+                let middle = 0.5 * f64::from(first + (first + ROLLING_BAND_ROWS - 1).min(h - 1));
+                let offset_s = effects.readout_s * (middle / f64::from(h - 1) - 0.5);
                 self.row_geometry(track, time_s + offset_s, effects.exposure_s)
             })
             .collect();
         FrameGeometry::Rolling {
-            rows,
+            bands: rows,
             width: w as usize,
         }
     }
@@ -436,6 +451,7 @@ impl Renderer {
         let (mut coverage, mut sky_index) = ([0.0f32; CHUNK], [0u8; CHUNK]);
         let mut glint_level = [0.0f32; CHUNK];
         let exposure = self.settings.effects.exposure_s > 0.0;
+        let width = self.size().0 as usize;
         // Squared motion over the exposure of each pixel's deck and sea points (m²).
         let (mut deck_blur, mut sea_blur) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
         let (mut deck_lanes, mut sea_lanes) = (Lanes::default(), Lanes::default());
@@ -460,41 +476,64 @@ impl Renderer {
             let (camera_from_target_in_world, bow, sea_origin) =
                 (g.camera_from_target_in_world, g.bow, g.sea_origin);
             let n = ray_x.len();
+            // Whether the chunk's pixels are one stretch of one row (640 columns are ten
+            // chunks a row; other widths wrap some chunks onto the next row).
+            let in_one_row = (chunk * CHUNK) % width + n <= width;
             if EFFECTS && exposure {
                 // Motion blur: how far each pixel's deck point and sea point move over the
-                // exposure (squared), from the row's views at its start and end.
+                // exposure (squared), from the row's views at its start and end. Both motions
+                // are smooth across a chunk (each plane's, whichever the pixel shows), so they
+                // are worked out at its two ends and interpolated.
                 let (start, end, sea_shift) = (&row.start, &row.end, row.sea_shift_m);
-                let (ms, me) = (start.deck_from_camera, end.deck_from_camera);
-                let (ws, we) = (start.world_from_camera, end.world_from_camera);
-                for k in 0..n.min(ray_y.len()) {
+                let motion = |k: usize| {
                     let (rx, ry) = (ray_x[k], ray_y[k]);
                     let hit = |m: &Matrix3<f32>, camera: &Vector3<f32>, height: f32| {
                         let dx = m[(0, 0)] * rx + m[(0, 1)] * ry + m[(0, 2)];
                         let dy = m[(1, 0)] * rx + m[(1, 1)] * ry + m[(1, 2)];
                         let dz = m[(2, 0)] * rx + m[(2, 1)] * ry + m[(2, 2)];
                         let t = height / dz.max(1e-4);
-                        (camera.x + t * dx, camera.y + t * dy)
+                        Vector2::new(camera.x + t * dx, camera.y + t * dy)
                     };
-                    let (xs, ys) = hit(&ms, &start.camera_in_deck, start.height);
-                    let (xe, ye) = hit(&me, &end.camera_in_deck, end.height);
-                    let (mx, my) = (xe - xs, ye - ys);
-                    // Capped at half a metre: a ray grazing the plane at one end would smear
-                    // the whole horizon.
-                    deck_blur[k] = (mx * mx + my * my).min(MAX_BLUR_M * MAX_BLUR_M);
-                    let (mn, me_) = if SEA_LEVEL {
-                        let (ns, es) = hit(
-                            &ws,
-                            &start.camera_from_target_in_world,
-                            start.sea_height,
-                        );
-                        let (ne, ee) = hit(&we, &end.camera_from_target_in_world, end.sea_height);
-                        (ne - ns, ee - es)
+                    let deck = hit(&end.deck_from_camera, &end.camera_in_deck, end.height)
+                        - hit(&start.deck_from_camera, &start.camera_in_deck, start.height);
+                    let sea = if SEA_LEVEL {
+                        let at = |v: &ViewGeometry| {
+                            hit(
+                                &v.world_from_camera,
+                                &v.camera_from_target_in_world,
+                                v.sea_height,
+                            )
+                        };
+                        at(end) - at(start)
                     } else {
                         // The sea in the deck's plane: the deck point's motion in world axes.
-                        (bow.x * mx - bow.y * my, bow.y * mx + bow.x * my)
-                    };
-                    let (mn, me_) = (mn + sea_shift.x, me_ + sea_shift.y);
-                    sea_blur[k] = (mn * mn + me_ * me_).min(MAX_BLUR_M * MAX_BLUR_M);
+                        Vector2::new(
+                            bow.x * deck.x - bow.y * deck.y,
+                            bow.y * deck.x + bow.x * deck.y,
+                        )
+                    } + sea_shift;
+                    (deck, sea)
+                };
+                let last = n.min(ray_y.len()).max(1) - 1;
+                let cap = MAX_BLUR_M * MAX_BLUR_M;
+                // Capped at half a metre: a ray grazing the plane at one end would smear the
+                // whole horizon.
+                let mut put_blur = |k: usize, (deck, sea): (Vector2<f32>, Vector2<f32>)| {
+                    deck_blur[k] = BLUR_WEIGHT * deck.norm_squared().min(cap);
+                    sea_blur[k] = BLUR_WEIGHT * sea.norm_squared().min(cap);
+                };
+                if in_one_row {
+                    let ((deck0, sea0), (deck1, sea1)) = (motion(0), motion(last));
+                    let step = 1.0 / last.max(1) as f32;
+                    for k in 0..n {
+                        let s = k as f32 * step;
+                        put_blur(k, (deck0 + (deck1 - deck0) * s, sea0 + (sea1 - sea0) * s));
+                    }
+                } else {
+                    // A chunk that wraps to the next row is not smooth along its pixels.
+                    for k in 0..=last {
+                        put_blur(k, motion(k));
+                    }
                 }
             }
             for k in 0..n.min(ray_y.len()).min(footprint_scale.len()) {
@@ -580,21 +619,27 @@ impl Renderer {
                     if EFFECTS {
                         let sharp = scale * t / dz;
                         let sea_footprint = (sharp * sharp + sea_blur[k]).sqrt();
-                        sea_lanes.lod[k] =
-                            fast_log2(sea_footprint * inverse_deck_texel) + lod_bias + sea_lod_offset;
+                        sea_lanes.lod[k] = fast_log2(sea_footprint * inverse_deck_texel)
+                            + lod_bias
+                            + sea_lod_offset;
                     }
                     sky_index[k] = ((-dz).clamp(0.0, 1.0) * 64.0) as u8;
                 }
             }
-            if EFFECTS && glint.is_some() {
+            let any_sea = kind[..n]
+                .iter()
+                .any(|k| matches!(k, Surface::Sea | Surface::DeckEdge));
+            if EFFECTS && glint.is_some() && any_sea {
                 // The glint: the facet that mirrors the sun into the camera has its normal
                 // along the half vector h = sun + (toward the camera); its tilt θ from the
                 // vertical has tan²θ = (h_x² + h_y²)/h_z², and Cox–Munk's slope density falls
                 // as exp(−tan²θ/σ²) (here (1 + x/8)⁻⁸, within 5 % of it where it shows). Up
                 // is −z, in world axes for a level sea, the deck's for a sea in its plane.
+                // x = tan²θ/σ² is worked out at a chunk's ends and middle and interpolated
+                // (quadratic, as it is in the angle near the glint's centre).
                 let r = if SEA_LEVEL { mw } else { m };
                 let sun = g.toward_sun;
-                for k in 0..n.min(ray_y.len()) {
+                let tilt = |k: usize| {
                     let (rx, ry) = (ray_x[k], ray_y[k]);
                     let wx = r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)];
                     let wy = r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)];
@@ -603,11 +648,36 @@ impl Renderer {
                     let hx = sun.x - wx * inverse_length;
                     let hy = sun.y - wy * inverse_length;
                     let hz = sun.z - wz * inverse_length;
-                    let x = (hx * hx + hy * hy) / (hz * hz) * inverse_slope_variance * 0.125;
-                    let y2 = (1.0 + x) * (1.0 + x);
+                    // A half vector pointing down is no facet of a sea seen from above.
+                    if hz < 0.0 {
+                        (hx * hx + hy * hy) / (hz * hz) * inverse_slope_variance
+                    } else {
+                        f32::INFINITY
+                    }
+                };
+                let last = n.min(ray_y.len()).max(1) - 1;
+                let falloff = |x: f32| {
+                    let y2 = (1.0 + 0.125 * x) * (1.0 + 0.125 * x);
                     let y4 = y2 * y2;
-                    let level = glint_strength / (y4 * y4);
-                    glint_level[k] = if hz < 0.0 { level } else { 0.0 };
+                    glint_strength / (y4 * y4)
+                };
+                let (x0, x1, x2) = (tilt(0), tilt(last / 2), tilt(last));
+                if in_one_row && x0.is_finite() && x1.is_finite() && x2.is_finite() {
+                    let middle = (last / 2) as f32;
+                    let end = last as f32;
+                    for k in 0..n {
+                        // Lagrange through the ends and the middle.
+                        let p = k as f32;
+                        let x = ((p - middle) * (p - end) / (middle * end) * x0
+                            - p * (p - end) / (middle * (end - middle)) * x1
+                            + p * (p - middle) / (end * (end - middle)) * x2)
+                            .max(0.0);
+                        glint_level[k] = falloff(x);
+                    }
+                } else {
+                    for k in 0..=last {
+                        glint_level[k] = falloff(tilt(k));
+                    }
                 }
             }
             let kinds = &kind[..n];
@@ -784,8 +854,8 @@ impl Renderer {
         let offset = noise_offset(self.settings.seed, frame_index);
         // In integer arithmetic, 8 fraction bits: the gain, and the levels per noise table unit.
         let gain_q8 = (gain * 256.0).round().clamp(0.0, 65_535.0) as i32;
-        let noise_q8 = ((255.0 * self.settings.noise_std) as f32 / NOISE_TABLE_SCALE * 256.0)
-            .round() as i32;
+        let noise_q8 =
+            ((255.0 * self.settings.noise_std) as f32 / NOISE_TABLE_SCALE * 256.0).round() as i32;
         let table: &[i8] = &NOISE_TABLE;
         // A run of pixels: unpacked, then (unless the sensor is plain) gain and noise on every
         // value, in straight integer loops the compiler vectorises.
@@ -1069,8 +1139,227 @@ fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
 
 #[cfg(test)]
 mod tests {
+    use super::super::effects::SunGlint;
     use super::*;
     use deckland_vision::camera::{BrownConrady, PinholeIntrinsics};
+
+    /// A 160 × 120 camera looking straight down from 6 m over a level sea 2 m below the deck.
+    fn sea_renderer(effects: CameraEffects, noise_std: f64) -> Renderer {
+        let intrinsics = PinholeIntrinsics::from_horizontal_fov(160, 120, 90f64.to_radians());
+        let model = CameraModel::new(intrinsics, BrownConrady::none()).unwrap();
+        Renderer::new(
+            model,
+            CameraMount::default(),
+            &TargetLayout::paper_default(),
+            RenderSettings {
+                sea: SeaSurface::Level { down_m: 2.0 },
+                effects,
+                noise_std,
+                ..RenderSettings::default()
+            },
+        )
+    }
+
+    /// Over the sea beside the deck at `time_s`, flying north at `speed_mps`, pitching at
+    /// `pitch_rate_radps` through level at 1 s.
+    fn passing_view(time_s: f64, speed_mps: f64, pitch_rate_radps: f64) -> CameraView {
+        let pitch_rad = pitch_rate_radps * (time_s - 1.0);
+        CameraView {
+            world_from_body: UnitQuaternion::from_euler_angles(0.0, pitch_rad, 0.0),
+            body_position_in_world_m: Vector3::new(speed_mps * time_s, 30.0, -6.0),
+            deck_position_in_world_m: Vector3::zeros(),
+            world_from_deck: UnitQuaternion::identity(),
+            time_s,
+        }
+    }
+
+    fn luma(image: &RgbImage) -> Vec<f64> {
+        image
+            .pixels()
+            .map(|p| 0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2]))
+            .collect()
+    }
+
+    #[test]
+    fn the_glint_is_brightest_where_the_sea_mirrors_the_sun() {
+        // The sun 60° up in the north: its mirror image on a level sea is 30° north of the
+        // nadir, where the image's up (toward the nose, north) is.
+        let glint = SunGlint::new(60.0, 0.0, 8.0, 0.8);
+        let effects = CameraEffects {
+            glint: Some(glint),
+            ..CameraEffects::default()
+        };
+        let view = passing_view(1.0, 0.0, 0.0);
+        let track = ViewTrack::still(view);
+        let (mut with, mut without) = (RgbImage::new(1, 1), RgbImage::new(1, 1));
+        sea_renderer(effects, 0.0).render_frame(&track, 1.0, 0, 1.0, &mut with);
+        sea_renderer(CameraEffects::default(), 0.0).render_frame(&track, 1.0, 0, 1.0, &mut without);
+        let (a, b) = (luma(&with), luma(&without));
+        // Mean brightening per row: the most where the ray is 30° north of the nadir (row
+        // 60 − 80 tan 30° ≈ 14), falling away from it; nothing is darkened.
+        let row_gain: Vec<f64> = (0..120)
+            .map(|v| {
+                (0..160)
+                    .map(|u| a[v * 160 + u] - b[v * 160 + u])
+                    .sum::<f64>()
+                    / 160.0
+            })
+            .collect();
+        assert!(a.iter().zip(&b).all(|(a, b)| a >= b));
+        // The sparkles make single rows noisy: bands of 20 rows.
+        let band = |rows: std::ops::Range<usize>| {
+            let count = rows.len() as f64;
+            rows.map(|v| row_gain[v]).sum::<f64>() / count
+        };
+        let (top, upper, middle, bottom) =
+            (band(0..20), band(20..40), band(40..60), band(100..120));
+        assert!(top > 10.0, "top band {top}");
+        assert!(
+            top > upper && upper > middle && middle > bottom,
+            "{top} {upper} {middle} {bottom}"
+        );
+        assert!(bottom < 0.1 * top);
+    }
+
+    #[test]
+    fn the_one_pass_motion_blur_matches_views_averaged_over_the_exposure() {
+        // Pitching at 2 rad/s over the sea: 8 ms blur 16 mrad, 1.3 px at the centre.
+        let exposure_s = 0.008;
+        let blurred = sea_renderer(
+            CameraEffects {
+                exposure_s,
+                ..CameraEffects::default()
+            },
+            0.0,
+        );
+        let sharp = sea_renderer(CameraEffects::default(), 0.0);
+        let track = ViewTrack::new(
+            (-10..=10)
+                .map(|ms| passing_view(1.0 + f64::from(ms) * 1e-3, 3.0, 2.0))
+                .collect(),
+        );
+        let mut one_pass = RgbImage::new(1, 1);
+        blurred.render_frame(&track, 1.0, 0, 1.0, &mut one_pass);
+        let views: Vec<CameraView> = (0..16)
+            .map(|k| track.at(1.0 + exposure_s * ((f64::from(k) + 0.5) / 16.0 - 0.5)))
+            .collect();
+        let (mut averaged, mut still) = (RgbImage::new(1, 1), RgbImage::new(1, 1));
+        sharp.render_rgb(&views, 0, &mut averaged);
+        sharp.render_frame(&track, 1.0, 0, 1.0, &mut still);
+        // Blur removes fine texture along the motion (here vertical): the gradient energy
+        // along it falls as much in one pass as over the averaged views. The one-pass filter is
+        // isotropic, so it softens across the motion too, which averaged views do not.
+        let energy = |image: &RgbImage, (du, dv): (usize, usize)| {
+            let l = luma(image);
+            (1..120)
+                .flat_map(|v| (1..160).map(move |u| (v, u)))
+                .map(|(v, u)| (l[v * 160 + u] - l[(v - dv) * 160 + u - du]).powi(2))
+                .sum::<f64>()
+        };
+        let along = |image: &RgbImage| energy(image, (0, 1));
+        let across = |image: &RgbImage| energy(image, (1, 0));
+        let (one, averaged_along, sharp) = (along(&one_pass), along(&averaged), along(&still));
+        assert!(
+            averaged_along < 0.85 * sharp,
+            "averaging blurs: {averaged_along} vs {sharp}"
+        );
+        assert!(
+            (one / averaged_along - 1.0).abs() < 0.1,
+            "along the motion: one pass {one}, averaged {averaged_along}"
+        );
+        let (one, averaged_across, sharp) = (across(&one_pass), across(&averaged), across(&still));
+        eprintln!("across: one {one} averaged {averaged_across} sharp {sharp}");
+        assert!(
+            one > 0.6 * averaged_across,
+            "across the motion: {one} vs {averaged_across}"
+        );
+    }
+
+    #[test]
+    fn a_rolling_shutter_shows_each_row_at_its_own_time() {
+        // Flying north at 30 m/s (a fast pass) with a 30 ms readout: the last row is 30 ms after
+        // the first, so it sees the sea 0.9 m further north. Each row matches the global-shutter
+        // frame rendered at that row's time.
+        let readout_s = 0.03;
+        let rolling = sea_renderer(
+            CameraEffects {
+                readout_s,
+                ..CameraEffects::default()
+            },
+            0.0,
+        );
+        let global = sea_renderer(CameraEffects::default(), 0.0);
+        let track = ViewTrack::new(
+            (-20..=20)
+                .map(|ms| passing_view(1.0 + f64::from(ms) * 1e-3, 30.0, 0.0))
+                .collect(),
+        );
+        let mut frame = RgbImage::new(1, 1);
+        rolling.render_frame(&track, 1.0, 0, 1.0, &mut frame);
+        for band in [0u32, 7, 14] {
+            // The band's rows were read at its middle row's time.
+            let middle = f64::from(band * ROLLING_BAND_ROWS) + 3.5;
+            let t = 1.0 + readout_s * (middle / 119.0 - 0.5);
+            let mut reference = RgbImage::new(1, 1);
+            global.render_frame(&ViewTrack::still(track.at(t)), t, 0, 1.0, &mut reference);
+            let rows = band * ROLLING_BAND_ROWS..(band + 1) * ROLLING_BAND_ROWS;
+            for v in rows {
+                for u in 0..160 {
+                    assert_eq!(
+                        frame.get_pixel(u, v),
+                        reference.get_pixel(u, v),
+                        "({u}, {v})"
+                    );
+                }
+            }
+        }
+        let mut centre = RgbImage::new(1, 1);
+        global.render_frame(&track, 1.0, 0, 1.0, &mut centre);
+        assert_ne!(frame.get_pixel(80, 0), centre.get_pixel(80, 0));
+    }
+
+    #[test]
+    fn sensor_noise_has_its_standard_deviation_and_gain_scales() {
+        let view = passing_view(1.0, 0.0, 0.0);
+        let track = ViewTrack::still(view);
+        let (mut clean, mut noisy, mut again, mut next, mut brighter) = (
+            RgbImage::new(1, 1),
+            RgbImage::new(1, 1),
+            RgbImage::new(1, 1),
+            RgbImage::new(1, 1),
+            RgbImage::new(1, 1),
+        );
+        sea_renderer(CameraEffects::default(), 0.0).render_frame(&track, 1.0, 3, 1.0, &mut clean);
+        let noise = sea_renderer(CameraEffects::default(), 0.02);
+        noise.render_frame(&track, 1.0, 3, 1.0, &mut noisy);
+        noise.render_frame(&track, 1.0, 3, 1.0, &mut again);
+        noise.render_frame(&track, 1.0, 4, 1.0, &mut next);
+        let differences: Vec<f64> = clean
+            .as_raw()
+            .iter()
+            .zip(noisy.as_raw())
+            .map(|(&a, &b)| f64::from(b) - f64::from(a))
+            .collect();
+        let n = differences.len() as f64;
+        let mean = differences.iter().sum::<f64>() / n;
+        let std = (differences.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n).sqrt();
+        // 2 % of 255 is 5.1 levels (rounding to whole levels adds 1/12 of a level²).
+        assert!(mean.abs() < 0.1, "mean {mean}");
+        assert!((std - 5.1).abs() < 0.2, "std {std}");
+        assert_eq!(noisy, again, "a frame's noise is reproducible");
+        assert_ne!(noisy, next, "each frame has its own noise");
+        sea_renderer(CameraEffects::default(), 0.0).render_frame(
+            &track,
+            1.0,
+            3,
+            1.25,
+            &mut brighter,
+        );
+        for (&a, &b) in clean.as_raw().iter().zip(brighter.as_raw()) {
+            let expected = (f64::from(a) * 1.25).min(255.0);
+            assert!((f64::from(b) - expected).abs() <= 1.0, "{a} → {b}");
+        }
+    }
 
     #[test]
     fn vector_and_portable_paths_render_the_same_frame() {
