@@ -319,7 +319,28 @@ fn camera_sections_are_validated_with_their_keys() {
             "`camera.distortion`",
         ),
         (&["camera.rate_hz=0"], "`camera.rate_hz`"),
-        (&["render.blur_samples=0"], "`render.blur_samples`"),
+        (&["render.exposure_ms=-1"], "`render.exposure_ms`"),
+        (&["camera.readout_ms=40"], "`camera.readout_ms`"),
+        (
+            &["camera.frame_drop_probability=1"],
+            "`camera.frame_drop_probability`",
+        ),
+        (
+            &["camera.auto_exposure=true", "camera.auto_exposure_target=0"],
+            "`camera.auto_exposure_target`",
+        ),
+        (
+            &["camera.auto_exposure=true", "camera.auto_exposure_rate=2"],
+            "`camera.auto_exposure_rate`",
+        ),
+        (
+            &["render.glint=true", "render.sun_elevation_deg=-5"],
+            "`render.sun_elevation_deg`",
+        ),
+        (
+            &["render.glint=true", "render.glint_strength=3"],
+            "`render.glint_strength`",
+        ),
         (&["render.noise_std=-1"], "`render.noise_std`"),
         (&["camera.lens=fisheye"], "`camera.lens`"),
     ];

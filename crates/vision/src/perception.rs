@@ -938,6 +938,46 @@ mod tests {
     /// pixel lands within a fraction of a pixel of where the point really goes, while the node
     /// itself (the unpredicted start) is pixels off.
     #[test]
+    fn row_times_move_a_bearing_back_to_the_frames_time() {
+        // Level 4 m above a level deck, turning and moving relative to it; a row read 12 ms
+        // after the frame's time saw each deck point where the body had carried it by then.
+        let (height_m, readout_s, rows) = (4.0, 0.024, 481);
+        let eta = Vector3::z();
+        let omega = Vector3::new(1.2, -0.8, 0.5);
+        let velocity = Vector3::new(3.0, -1.0, 0.4);
+        let times = RowTimes {
+            readout_s,
+            rows,
+            rate_in_body_radps: omega,
+            flow_w_in_body_per_s: Some(velocity / height_m),
+            eta_in_body: eta,
+        };
+        assert_eq!(times.offset_s(0.0), -0.012);
+        assert_eq!(times.offset_s(240.0), 0.0);
+        assert_eq!(times.offset_s(480.0), 0.012);
+        assert_eq!(times.offset_s(600.0), 0.012, "rows past the last are the last's");
+        for point_m in [
+            Vector3::new(0.0, 0.0, height_m),
+            Vector3::new(2.0, -1.5, height_m),
+            Vector3::new(-3.0, 2.5, height_m),
+        ] {
+            let at_frame = point_m.normalize();
+            let tau = times.offset_s(480.0);
+            let turn = UnitQuaternion::from_scaled_axis(omega * tau);
+            let seen = turn.inverse_transform_vector(&(point_m - velocity * tau)).normalize();
+            let moved = times.to_frame_time(&seen, 480.0);
+            let error = (moved - at_frame).norm();
+            let uncorrected = (seen - at_frame).norm();
+            // First order in τ: the error is second order (Ω τ ≈ 0.017 rad here).
+            assert!(error < 5e-4, "{point_m:?}: {error} rad off");
+            assert!(uncorrected > 10.0 * error, "{uncorrected} vs {error}");
+        }
+        // A global shutter leaves every bearing alone.
+        let bearing = Vector3::new(0.3, -0.2, 1.0).normalize();
+        assert_eq!(RowTimes::global().to_frame_time(&bearing, 480.0), bearing);
+    }
+
+    #[test]
     fn a_predicted_track_start_follows_the_rotation_and_the_flow() {
         let camera = CameraModel::new(
             PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians()),

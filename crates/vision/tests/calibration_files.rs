@@ -167,6 +167,14 @@ fn malformed_files_name_the_field() {
             "`distortion_coefficients.data`",
         ),
         ("- just\n- a list\n".to_string(), "`image_width`"),
+        (
+            format!("{GOOD}rolling_shutter_readout_ms: -3\n"),
+            "`rolling_shutter_readout_ms`",
+        ),
+        (
+            format!("{GOOD}rolling_shutter_readout_ms: fast\n"),
+            "`rolling_shutter_readout_ms`",
+        ),
     ];
     for (text, field) in cases {
         let e = error(&text);
@@ -226,4 +234,19 @@ fn written_camera_info_reads_back_to_the_same_calibration() {
     let text = original.to_camera_info_yaml();
     let back = CameraCalibration::from_camera_info_yaml(&text).unwrap();
     assert_eq!(back, original, "{text}");
+    assert_eq!(back.readout_s, 0.0, "no readout: a global shutter");
+    // A rolling shutter's readout, deckland's own key, is kept (and read in milliseconds).
+    let rolling = CameraCalibration {
+        readout_s: 0.0183,
+        ..original
+    };
+    let text = rolling.to_camera_info_yaml();
+    assert!(text.contains("rolling_shutter_readout_ms: 18.3"), "{text}");
+    let back = CameraCalibration::from_camera_info_yaml(&text).unwrap();
+    assert!((back.readout_s - 0.0183).abs() < 1e-15);
+    let integer = CameraCalibration::from_camera_info_yaml(&format!(
+        "{GOOD}rolling_shutter_readout_ms: 20\n"
+    ))
+    .unwrap();
+    assert_eq!(integer.readout_s, 0.02);
 }
