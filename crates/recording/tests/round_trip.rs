@@ -54,6 +54,8 @@ fn meta() -> RecordingMeta {
             deck_flow_radius_m: Some(2.7),
             // Not the default: the round trip must keep it.
             markers: true,
+            // The readout is the calibration's (round-tripped there), not the settings'.
+            readout_s: 0.0,
         }),
     }
 }

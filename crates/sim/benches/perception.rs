@@ -198,3 +198,57 @@ fn red_square(bencher: divan::Bencher) {
         );
     });
 }
+
+/// Two frames 0.5 m over the deck, where the red square no longer fits the view, through the
+/// whole pipeline with the markers looked for (`markers = true`, as in `patrol-ss4`) and
+/// without (the square's partial corners only): the markers' cost per frame where they are
+/// used. Over the flight's higher frames, where the square is whole, they are not looked for.
+#[divan::bench(args = [false, true])]
+fn whole_pipeline_near_the_deck(bencher: divan::Bencher, markers: bool) {
+    let renderer = Renderer::new(
+        camera(),
+        CameraMount::default(),
+        &TargetLayout::paper_default(),
+        RenderSettings {
+            noise_std: 0.005,
+            ..RenderSettings::default()
+        },
+    );
+    let frames = [0.0, 1.0 / 30.0].map(|t| {
+        let view = CameraView {
+            world_from_body: attitude(t),
+            body_position_in_world_m: Vector3::new(0.1 * t + 0.05, 0.02, -0.5),
+            deck_position_in_world_m: Vector3::zeros(),
+            world_from_deck: deckland_vessel::level_deck(0.3),
+            time_s: t,
+        };
+        let mut frame = RgbImage::new(1, 1);
+        renderer.render_rgb(&[view], 0, &mut frame);
+        frame
+    });
+    let mut perception = Perception::new(
+        camera(),
+        CameraMount::default(),
+        PerceptionConfig {
+            markers,
+            ..PerceptionConfig::default()
+        },
+    );
+    let mut k = 0u64;
+    bencher.bench_local(|| {
+        k += 1;
+        let imu = FrameContext {
+            gyro_mean_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
+            gyro_over_readout_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
+            deck_normal_in_body: deck_normal_in_body(
+                &attitude((k % 2) as f64 / 30.0),
+                &LEVEL_DECK_NORMAL_IN_WORLD,
+            ),
+        };
+        let m = perception
+            .process(&rgb(&frames[(k % 2) as usize]), k as f64 / 30.0, &imu)
+            .unwrap();
+        assert_eq!(m.markers_seen > 0, markers);
+        divan::black_box(m);
+    });
+}

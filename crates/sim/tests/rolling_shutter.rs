@@ -82,7 +82,11 @@ fn frames(readout_s: f64) -> Vec<RgbImage> {
     (0..FRAMES)
         .map(|k| {
             let t = k as f64 / FPS;
-            let track = ViewTrack::new((-15..=15).map(|ms| view(t + f64::from(ms) * 1e-3)).collect());
+            let track = ViewTrack::new(
+                (-15..=15)
+                    .map(|ms| view(t + f64::from(ms) * 1e-3))
+                    .collect(),
+            );
             let mut frame = RgbImage::new(1, 1);
             renderer.render_frame(&track, t, k as u64, 1.0, &mut frame);
             frame

@@ -955,7 +955,11 @@ mod tests {
         assert_eq!(times.offset_s(0.0), -0.012);
         assert_eq!(times.offset_s(240.0), 0.0);
         assert_eq!(times.offset_s(480.0), 0.012);
-        assert_eq!(times.offset_s(600.0), 0.012, "rows past the last are the last's");
+        assert_eq!(
+            times.offset_s(600.0),
+            0.012,
+            "rows past the last are the last's"
+        );
         for point_m in [
             Vector3::new(0.0, 0.0, height_m),
             Vector3::new(2.0, -1.5, height_m),
@@ -964,7 +968,9 @@ mod tests {
             let at_frame = point_m.normalize();
             let tau = times.offset_s(480.0);
             let turn = UnitQuaternion::from_scaled_axis(omega * tau);
-            let seen = turn.inverse_transform_vector(&(point_m - velocity * tau)).normalize();
+            let seen = turn
+                .inverse_transform_vector(&(point_m - velocity * tau))
+                .normalize();
             let moved = times.to_frame_time(&seen, 480.0);
             let error = (moved - at_frame).norm();
             let uncorrected = (seen - at_frame).norm();

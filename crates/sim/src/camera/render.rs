@@ -182,7 +182,7 @@ struct RowGeometry {
 /// The views of a frame's rows: one for a global shutter, one per band of
 /// [`ROLLING_BAND_ROWS`] rows for a rolling one.
 enum FrameGeometry {
-    Global(RowGeometry),
+    Global(Box<RowGeometry>),
     Rolling {
         bands: Vec<RowGeometry>,
         width: usize,
@@ -374,7 +374,11 @@ impl Renderer {
         let effects = self.settings.effects;
         let (w, h) = self.size();
         if effects.readout_s <= 0.0 || h <= 1 {
-            return FrameGeometry::Global(self.row_geometry(track, time_s, effects.exposure_s));
+            return FrameGeometry::Global(Box::new(self.row_geometry(
+                track,
+                time_s,
+                effects.exposure_s,
+            )));
         }
         // Row r is read `readout · r/(h − 1)` after the first; the frame's time is the middle's.
         // Each band of rows takes the views at its middle row's time (a 20 ms readout over 480
@@ -399,12 +403,12 @@ impl Renderer {
     #[inline(always)]
     fn shade(&self, view: &CameraView, put: impl FnMut(usize, &[u32])) {
         let centre = self.view_geometry(view);
-        let frame = FrameGeometry::Global(RowGeometry {
+        let frame = FrameGeometry::Global(Box::new(RowGeometry {
             centre,
             start: centre,
             end: centre,
             sea_shift_m: Vector2::zeros(),
-        });
+        }));
         let chunks = self.rays.x.len().div_ceil(CHUNK);
         self.shade_chunks::<false>(&frame, 0..chunks, put);
     }
@@ -662,21 +666,21 @@ impl Renderer {
                     glint_strength / (y4 * y4)
                 };
                 let (x0, x1, x2) = (tilt(0), tilt(last / 2), tilt(last));
-                if in_one_row && x0.is_finite() && x1.is_finite() && x2.is_finite() {
+                if in_one_row && last >= 2 && x0.is_finite() && x1.is_finite() && x2.is_finite() {
                     let middle = (last / 2) as f32;
                     let end = last as f32;
-                    for k in 0..n {
+                    for (k, level) in glint_level[..n].iter_mut().enumerate() {
                         // Lagrange through the ends and the middle.
                         let p = k as f32;
                         let x = ((p - middle) * (p - end) / (middle * end) * x0
                             - p * (p - end) / (middle * (end - middle)) * x1
                             + p * (p - middle) / (end * (end - middle)) * x2)
                             .max(0.0);
-                        glint_level[k] = falloff(x);
+                        *level = falloff(x);
                     }
                 } else {
-                    for k in 0..=last {
-                        glint_level[k] = falloff(tilt(k));
+                    for (k, level) in glint_level[..=last].iter_mut().enumerate() {
+                        *level = falloff(tilt(k));
                     }
                 }
             }
@@ -809,12 +813,12 @@ impl Renderer {
         }
         let buffer: &mut [u8] = out;
         let centre = self.view_geometry(view);
-        let frame = FrameGeometry::Global(RowGeometry {
+        let frame = FrameGeometry::Global(Box::new(RowGeometry {
             centre,
             start: centre,
             end: centre,
             sea_shift_m: Vector2::zeros(),
-        });
+        }));
         self.shade_bands::<false>(&frame, buffer, |bytes, _, colours| {
             for (pixel, &colour) in bytes.chunks_exact_mut(3).zip(colours) {
                 pixel.copy_from_slice(&unpack_rgb(colour));
