@@ -45,6 +45,11 @@ fn attitude(t: f64) -> UnitQuaternion<f64> {
 
 /// Two consecutive frames, 1/30 s apart.
 fn frames() -> [RgbImage; 2] {
+    frames_from(|t| Vector3::new(0.5 * t - 0.3, 0.2, -4.0))
+}
+
+/// Two consecutive frames, 1/30 s apart, from the vehicle's `position` at each.
+fn frames_from(position: impl Fn(f64) -> Vector3<f64>) -> [RgbImage; 2] {
     let renderer = Renderer::new(
         camera(),
         CameraMount::default(),
@@ -57,7 +62,7 @@ fn frames() -> [RgbImage; 2] {
     [0.0, 1.0 / 30.0].map(|t| {
         let view = CameraView {
             world_from_body: attitude(t),
-            body_position_in_world_m: Vector3::new(0.5 * t - 0.3, 0.2, -4.0),
+            body_position_in_world_m: position(t),
             deck_position_in_world_m: Vector3::zeros(),
             world_from_deck: deckland_vessel::level_deck(0.3),
             time_s: t,
@@ -95,6 +100,18 @@ fn pyramid(frame: &RgbImage) -> Pyramid {
     p
 }
 
+/// What the IMU says at frame `k` of the two-frame sequences.
+fn context(k: u64) -> FrameContext {
+    FrameContext {
+        gyro_mean_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
+        gyro_over_readout_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
+        deck_normal_in_body: deck_normal_in_body(
+            &attitude((k % 2) as f64 / 30.0),
+            &LEVEL_DECK_NORMAL_IN_WORLD,
+        ),
+    }
+}
+
 #[divan::bench]
 fn whole_pipeline(bencher: divan::Bencher) {
     let frames = frames();
@@ -107,14 +124,7 @@ fn whole_pipeline(bencher: divan::Bencher) {
     bencher.bench_local(|| {
         k += 1;
         let t = k as f64 / 30.0;
-        let imu = FrameContext {
-            gyro_mean_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
-            gyro_over_readout_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
-            deck_normal_in_body: deck_normal_in_body(
-                &attitude((k % 2) as f64 / 30.0),
-                &LEVEL_DECK_NORMAL_IN_WORLD,
-            ),
-        };
+        let imu = context(k);
         divan::black_box(
             perception
                 .process(&rgb(&frames[(k % 2) as usize]), t, &imu)
@@ -205,27 +215,7 @@ fn red_square(bencher: divan::Bencher) {
 /// used. Over the flight's higher frames, where the square is whole, they are not looked for.
 #[divan::bench(args = [false, true])]
 fn whole_pipeline_near_the_deck(bencher: divan::Bencher, markers: bool) {
-    let renderer = Renderer::new(
-        camera(),
-        CameraMount::default(),
-        &TargetLayout::paper_default(),
-        RenderSettings {
-            noise_std: 0.005,
-            ..RenderSettings::default()
-        },
-    );
-    let frames = [0.0, 1.0 / 30.0].map(|t| {
-        let view = CameraView {
-            world_from_body: attitude(t),
-            body_position_in_world_m: Vector3::new(0.1 * t + 0.05, 0.02, -0.5),
-            deck_position_in_world_m: Vector3::zeros(),
-            world_from_deck: deckland_vessel::level_deck(0.3),
-            time_s: t,
-        };
-        let mut frame = RgbImage::new(1, 1);
-        renderer.render_rgb(&[view], 0, &mut frame);
-        frame
-    });
+    let frames = frames_from(|t| Vector3::new(0.1 * t + 0.05, 0.02, -0.5));
     let mut perception = Perception::new(
         camera(),
         CameraMount::default(),
@@ -237,14 +227,7 @@ fn whole_pipeline_near_the_deck(bencher: divan::Bencher, markers: bool) {
     let mut k = 0u64;
     bencher.bench_local(|| {
         k += 1;
-        let imu = FrameContext {
-            gyro_mean_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
-            gyro_over_readout_in_body_radps: Vector3::new(0.0, 0.0, 0.6),
-            deck_normal_in_body: deck_normal_in_body(
-                &attitude((k % 2) as f64 / 30.0),
-                &LEVEL_DECK_NORMAL_IN_WORLD,
-            ),
-        };
+        let imu = context(k);
         let m = perception
             .process(&rgb(&frames[(k % 2) as usize]), k as f64 / 30.0, &imu)
             .unwrap();

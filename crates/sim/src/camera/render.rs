@@ -1177,6 +1177,22 @@ mod tests {
         }
     }
 
+    /// A renderer with only `effects` (and no noise), and views at every millisecond over
+    /// ±`half_span_ms` around 1 s of a pass at `speed_mps` pitching at `pitch_rate_radps`.
+    fn effect_and_track(
+        effects: CameraEffects,
+        half_span_ms: i32,
+        speed_mps: f64,
+        pitch_rate_radps: f64,
+    ) -> (Renderer, ViewTrack) {
+        let track = ViewTrack::new(
+            (-half_span_ms..=half_span_ms)
+                .map(|ms| passing_view(1.0 + f64::from(ms) * 1e-3, speed_mps, pitch_rate_radps))
+                .collect(),
+        );
+        (sea_renderer(effects, 0.0), track)
+    }
+
     fn luma(image: &RgbImage) -> Vec<f64> {
         image
             .pixels()
@@ -1229,19 +1245,12 @@ mod tests {
     fn the_one_pass_motion_blur_matches_views_averaged_over_the_exposure() {
         // Pitching at 2 rad/s over the sea: 8 ms blur 16 mrad, 1.3 px at the centre.
         let exposure_s = 0.008;
-        let blurred = sea_renderer(
-            CameraEffects {
-                exposure_s,
-                ..CameraEffects::default()
-            },
-            0.0,
-        );
+        let effects = CameraEffects {
+            exposure_s,
+            ..CameraEffects::default()
+        };
+        let (blurred, track) = effect_and_track(effects, 10, 3.0, 2.0);
         let sharp = sea_renderer(CameraEffects::default(), 0.0);
-        let track = ViewTrack::new(
-            (-10..=10)
-                .map(|ms| passing_view(1.0 + f64::from(ms) * 1e-3, 3.0, 2.0))
-                .collect(),
-        );
         let mut one_pass = RgbImage::new(1, 1);
         blurred.render_frame(&track, 1.0, 0, 1.0, &mut one_pass);
         let views: Vec<CameraView> = (0..16)
@@ -1285,19 +1294,12 @@ mod tests {
         // the first, so it sees the sea 0.9 m further north. Each row matches the global-shutter
         // frame rendered at that row's time.
         let readout_s = 0.03;
-        let rolling = sea_renderer(
-            CameraEffects {
-                readout_s,
-                ..CameraEffects::default()
-            },
-            0.0,
-        );
+        let effects = CameraEffects {
+            readout_s,
+            ..CameraEffects::default()
+        };
+        let (rolling, track) = effect_and_track(effects, 20, 30.0, 0.0);
         let global = sea_renderer(CameraEffects::default(), 0.0);
-        let track = ViewTrack::new(
-            (-20..=20)
-                .map(|ms| passing_view(1.0 + f64::from(ms) * 1e-3, 30.0, 0.0))
-                .collect(),
-        );
         let mut frame = RgbImage::new(1, 1);
         rolling.render_frame(&track, 1.0, 0, 1.0, &mut frame);
         for band in [0u32, 7, 14] {
