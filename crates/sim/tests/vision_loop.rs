@@ -83,6 +83,31 @@ fn the_camera_loop_is_deterministic() {
     assert_ne!(csv_bytes(&a), csv_bytes(&c));
 }
 
+#[test]
+fn the_camera_loses_the_frames_it_is_told_to_and_its_effects_stay_deterministic() {
+    // 3 s at 30 frames/s: 90 frames taken, a third of them lost on average.
+    let effects = [
+        "duration_s=3",
+        "camera.frame_drop_probability=0.33",
+        "camera.readout_ms=20",
+        "camera.auto_exposure=true",
+        "render.exposure_ms=4",
+        "render.noise_std=0.01",
+        "render.glint=true",
+    ];
+    let a = run(&scenario("paper-vision", &effects)).unwrap();
+    let b = run(&scenario("paper-vision", &effects)).unwrap();
+    let measured = a.frames.len();
+    eprintln!("{measured} of 90 frames measured with a third lost");
+    // Binomial(90, 0.67): 60 ± 4.5; the bounds are 3.5 σ.
+    assert!((44..=76).contains(&measured), "{measured} frames");
+    assert_eq!(a.frames, b.frames);
+    assert_eq!(csv_bytes(&a), csv_bytes(&b));
+    // The frames still measure q: a rolling-shutter, blurred, noisy, glinting camera sees the
+    // target from the hover 4 m up in every frame it delivers.
+    assert!(a.frames.iter().all(|f| f.centroid_q.is_some()));
+}
+
 fn csv_bytes(result: &RunResult) -> Vec<u8> {
     let mut bytes = Vec::new();
     write_trajectory_csv(&result.records, &mut bytes).unwrap();
