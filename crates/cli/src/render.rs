@@ -6,7 +6,7 @@ use anyhow::Context;
 use clap::Args;
 use image::RgbImage;
 
-use deckland_sim::camera::{record_track, scenario_renderer};
+use deckland_sim::camera::{record_track, scenario_effects, scenario_renderer};
 use deckland_sim::{Scenario, TelemetryRecord};
 
 use crate::input_error;
@@ -50,7 +50,7 @@ fn render_frame(
     // The frame as the loop renders it: the rows' poses over the readout and the exposure
     // (rolling shutter, motion blur), at the nominal gain (an auto-exposure's gain depends on
     // the frames before).
-    let half_span_s = 0.5 * (scenario.render.exposure_s + scenario.camera.readout_s);
+    let half_span_s = scenario_effects(scenario).half_span_s();
     let track = record_track(records, time_s - half_span_s, time_s + half_span_s)
         .with_context(|| format!("no pose at t = {time_s} s"))?;
     use image::ImageEncoder;

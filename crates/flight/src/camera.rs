@@ -79,10 +79,15 @@ impl CameraFrontEnd {
         let context = FrameContext {
             gyro_mean_in_body_radps: imu
                 .mean_gyro(self.previous_stamp_ns.unwrap_or(stamp_ns), stamp_ns),
-            gyro_over_readout_in_body_radps: imu.mean_gyro(
-                stamp_ns.saturating_sub(half_readout_ns),
-                stamp_ns + half_readout_ns,
-            ),
+            // Used only with a rolling shutter.
+            gyro_over_readout_in_body_radps: if half_readout_ns > 0 {
+                imu.mean_gyro(
+                    stamp_ns.saturating_sub(half_readout_ns),
+                    stamp_ns + half_readout_ns,
+                )
+            } else {
+                Vector3::zeros()
+            },
             deck_normal_in_body: deck_normal_in_body(&world_from_body, &self.deck_normal_in_world),
         };
         // The pipeline's time in seconds, as the loop has always computed it (× 1e-9, which

@@ -7,12 +7,14 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    // The cause is in the message and not chained as a `source`: callers print the error
+    // with its chain (`{:#}`), which would say it twice.
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A value in a CSV file is missing or malformed.
     #[error("{}: line {line}: {message}", path.display())]
@@ -33,12 +35,12 @@ pub enum RecordingError {
         message: String,
     },
     /// The calibration file is not a usable camera_info.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Calibration {
         /// The file.
         path: PathBuf,
         /// What the calibration reader said.
-        source: deckland_vision::VisionError,
+        cause: deckland_vision::VisionError,
     },
     /// An image could not be decoded or encoded.
     #[error("{}: {message}", path.display())]
@@ -54,7 +56,7 @@ impl RecordingError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Self::Io {
             path: path.into(),
-            source,
+            cause: source,
         }
     }
 

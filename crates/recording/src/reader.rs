@@ -82,10 +82,10 @@ impl Recording {
         let text =
             fs::read_to_string(calibration).map_err(|e| RecordingError::io(calibration, e))?;
         let calibration_value =
-            CameraCalibration::from_camera_info_yaml(&text).map_err(|source| {
+            CameraCalibration::from_camera_info_yaml(&text).map_err(|cause| {
                 RecordingError::Calibration {
                     path: calibration.to_path_buf(),
-                    source,
+                    cause,
                 }
             })?;
         Ok(Self {

@@ -32,7 +32,7 @@ use deckland_vehicle::{AttitudeThrustSetpoint, RigidBodyState};
 use deckland_vessel::DeckMotion;
 use deckland_vision::perception::PerceptionConfig;
 
-use crate::camera::{AutoExposure, scenario_renderer};
+use crate::camera::{AutoExposure, scenario_effects, scenario_renderer};
 use crate::contact::{ContactMonitor, SETTLE_TIMEOUT_S};
 use crate::margin::{MARGIN_MIN_HEIGHT_M, MarginSample, RunMargin};
 use crate::outcome::{LandingOutcome, RunResult, SimError, TouchdownReport};
@@ -674,8 +674,7 @@ pub fn run(scenario: &Scenario) -> Result<RunResult, SimError> {
 
 /// How the scenario's camera takes frames beyond what the renderer draws.
 fn camera_behaviour(scenario: &Scenario) -> CameraBehaviour {
-    // The renderer's effects that stretch a frame over time (`CameraEffects::half_span_s`).
-    let half_span_s = 0.5 * (scenario.render.exposure_s + scenario.camera.readout_s);
+    let half_span_s = scenario_effects(scenario).half_span_s();
     CameraBehaviour {
         half_span_ns: (half_span_s * 1e9).ceil() as u64,
         drop_probability: scenario.camera.frame_drop_probability,

@@ -13,6 +13,23 @@ use super::render::{CameraView, RenderSettings, Renderer, SeaSurface};
 use crate::records::TelemetryRecord;
 use crate::scenario::{DeckSpec, Scenario};
 
+/// The camera effects a scenario asks for.
+pub fn scenario_effects(scenario: &Scenario) -> CameraEffects {
+    CameraEffects {
+        exposure_s: scenario.render.exposure_s,
+        readout_s: scenario.camera.readout_s,
+        // The sea's slopes grow with the wind (Cox–Munk's wind is at 12.5 m; ours at 20 ft,
+        // near enough for the glint's spread).
+        glint: scenario.render.glint.map(|g| {
+            let wind_mps = scenario
+                .wind
+                .as_ref()
+                .map_or(0.0, |w| w.mean.speed_at_20_ft_mps);
+            SunGlint::new(g.sun_elevation_deg, g.sun_azimuth_deg, wind_mps, g.strength)
+        }),
+    }
+}
+
 /// The renderer for a scenario's camera, target and render settings.
 pub fn scenario_renderer(scenario: &Scenario) -> Renderer {
     let mut settings = RenderSettings {
@@ -20,19 +37,7 @@ pub fn scenario_renderer(scenario: &Scenario) -> Renderer {
         seed: scenario.seed,
         brightness_gain: scenario.render.brightness_gain,
         noise_std: scenario.render.noise_std,
-        effects: CameraEffects {
-            exposure_s: scenario.render.exposure_s,
-            readout_s: scenario.camera.readout_s,
-            // The sea's slopes grow with the wind (Cox–Munk's wind is at 12.5 m; ours at 20 ft,
-            // near enough for the glint's spread).
-            glint: scenario.render.glint.map(|g| {
-                let wind_mps = scenario
-                    .wind
-                    .as_ref()
-                    .map_or(0.0, |w| w.mean.speed_at_20_ft_mps);
-                SunGlint::new(g.sun_elevation_deg, g.sun_azimuth_deg, wind_mps, g.strength)
-            }),
-        },
+        effects: scenario_effects(scenario),
         ..RenderSettings::default()
     };
     if let DeckSpec::Ship(ship) = &scenario.deck {

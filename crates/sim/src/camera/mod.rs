@@ -24,7 +24,7 @@ mod truth;
 pub use effects::{
     AutoExposure, CameraEffects, SunGlint, ViewTrack, interpolate_views, mean_level,
 };
-pub use frames::{record_track, scenario_renderer, view_at};
+pub use frames::{record_track, scenario_effects, scenario_renderer, view_at};
 pub use render::{CameraView, RenderSettings, Renderer, SeaSurface};
 pub use texture::{Addressing, MipTexture};
 pub use truth::{

@@ -179,6 +179,18 @@ struct RowGeometry {
     sea_shift_m: Vector2<f32>,
 }
 
+impl RowGeometry {
+    /// A row seen at one instant (no blur).
+    fn still(centre: ViewGeometry) -> Self {
+        Self {
+            centre,
+            start: centre,
+            end: centre,
+            sea_shift_m: Vector2::zeros(),
+        }
+    }
+}
+
 /// The views of a frame's rows: one for a global shutter, one per band of
 /// [`ROLLING_BAND_ROWS`] rows for a rolling one.
 enum FrameGeometry {
@@ -348,12 +360,7 @@ impl Renderer {
         let centre_view = track.at(time_s);
         let centre = self.view_geometry(&centre_view);
         if exposure_s <= 0.0 {
-            return RowGeometry {
-                centre,
-                start: centre,
-                end: centre,
-                sea_shift_m: Vector2::zeros(),
-            };
+            return RowGeometry::still(centre);
         }
         let (start, end) = (
             track.at(time_s - 0.5 * exposure_s),
@@ -403,12 +410,7 @@ impl Renderer {
     #[inline(always)]
     fn shade(&self, view: &CameraView, put: impl FnMut(usize, &[u32])) {
         let centre = self.view_geometry(view);
-        let frame = FrameGeometry::Global(Box::new(RowGeometry {
-            centre,
-            start: centre,
-            end: centre,
-            sea_shift_m: Vector2::zeros(),
-        }));
+        let frame = FrameGeometry::Global(Box::new(RowGeometry::still(centre)));
         let chunks = self.rays.x.len().div_ceil(CHUNK);
         self.shade_chunks::<false>(&frame, 0..chunks, put);
     }
@@ -813,12 +815,7 @@ impl Renderer {
         }
         let buffer: &mut [u8] = out;
         let centre = self.view_geometry(view);
-        let frame = FrameGeometry::Global(Box::new(RowGeometry {
-            centre,
-            start: centre,
-            end: centre,
-            sea_shift_m: Vector2::zeros(),
-        }));
+        let frame = FrameGeometry::Global(Box::new(RowGeometry::still(centre)));
         self.shade_bands::<false>(&frame, buffer, |bytes, _, colours| {
             for (pixel, &colour) in bytes.chunks_exact_mut(3).zip(colours) {
                 pixel.copy_from_slice(&unpack_rgb(colour));

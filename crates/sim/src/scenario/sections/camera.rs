@@ -323,8 +323,8 @@ pub(crate) fn validate(
         0.0,
         1000.0 / rate_hz,
         &format!(
-            "[0, {}] ms (at most the frame interval)",
-            deckland_core::display_number(1000.0 / rate_hz)
+            "[0, {:.2}] ms (at most the frame interval)",
+            1000.0 / rate_hz
         ),
     )? / 1e3;
     let frame_drop_probability = check(
