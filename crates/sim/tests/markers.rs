@@ -55,6 +55,15 @@ fn render(v: &CameraView) -> RgbImage {
 }
 
 fn markers_in(frame: &RgbImage, markers: &[FiducialMarker]) -> Vec<DetectedMarker> {
+    markers_searched_at(frame, markers, 1)
+}
+
+/// The markers found with the quadrilaterals searched at `1 / quad_decimation` resolution.
+fn markers_searched_at(
+    frame: &RgbImage,
+    markers: &[FiducialMarker],
+    quad_decimation: usize,
+) -> Vec<DetectedMarker> {
     let model = camera();
     let image = RgbImageRef {
         width: frame.width() as usize,
@@ -65,7 +74,10 @@ fn markers_in(frame: &RgbImage, markers: &[FiducialMarker]) -> Vec<DetectedMarke
     detect_markers(
         &image,
         markers,
-        &MarkerConfig::default(),
+        &MarkerConfig {
+            quad_decimation,
+            ..MarkerConfig::default()
+        },
         Some(&model as &dyn LensMap),
         &mut MarkerScratch::default(),
         &mut found,
@@ -75,18 +87,30 @@ fn markers_in(frame: &RgbImage, markers: &[FiducialMarker]) -> Vec<DetectedMarke
 
 #[test]
 fn marker_corners_are_within_a_third_of_a_pixel_from_0_3_to_2_m() {
+    marker_corners_within_a_third_of_a_pixel(1, &[0.3, 0.45, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0]);
+}
+
+/// The quadrilaterals found at half resolution (as the perception does for big tags, near the
+/// deck) give corners as good: they are refined at full resolution.
+#[test]
+fn marker_corners_searched_at_half_resolution_are_within_a_third_of_a_pixel() {
+    marker_corners_within_a_third_of_a_pixel(2, &[0.3, 0.45, 0.6, 0.8, 1.0, 1.3]);
+}
+
+#[allow(clippy::print_stderr, reason = "the tests report their figures")]
+fn marker_corners_within_a_third_of_a_pixel(quad_decimation: usize, heights_m: &[f64]) {
     let model = camera();
     let layout = TargetLayout::paper_default();
     let mut worst_px: f64 = 0.0;
     let (mut corners, mut squared_sum) = (0usize, 0.0);
-    for height_m in [0.3, 0.45, 0.6, 0.8, 1.0, 1.3, 1.6, 2.0] {
+    for &height_m in heights_m {
         for (tilt_deg, offset_m) in [
             (0.0, (0.0, 0.0)),
             (8.0, (0.05, -0.04)),
             (15.0, (-0.06, 0.03)),
         ] {
             let v = view(height_m, tilt_deg, offset_m);
-            let found = markers_in(&render(&v), &layout.markers);
+            let found = markers_searched_at(&render(&v), &layout.markers, quad_decimation);
             // The centre tag is in view at every height (its ring 0.3 m across).
             assert!(
                 found.iter().any(|m| m.id == 4),
@@ -116,7 +140,9 @@ fn marker_corners_are_within_a_third_of_a_pixel_from_0_3_to_2_m() {
         }
     }
     eprintln!(
-        "marker corners at 0.3–2 m: {corners} corners, RMS {:.3} px, worst {worst_px:.3} px",
+        "marker corners at {}–{} m, quads at 1/{quad_decimation} resolution: {corners} corners, RMS {:.3} px, worst {worst_px:.3} px",
+        heights_m[0],
+        heights_m[heights_m.len() - 1],
         (squared_sum / corners as f64).sqrt()
     );
 }
@@ -203,5 +229,67 @@ fn q_from_the_markers_continues_q_from_the_square() {
     eprintln!(
         "q from the markers against q from the square at 1.3–2.5 m: worst {:.3} % of |q|",
         100.0 * worst
+    );
+}
+
+/// From 4 to 7 m the square is 50 to 30 px across and the red band between its edge and its
+/// tags' white borders a few pixels: all four corners are still found, within half a pixel.
+/// (`vision_loop` has the patrol boat's hover, whose deck texture needed a lopsided window.)
+#[test]
+fn the_square_is_whole_from_far_where_its_red_band_is_a_few_pixels_wide() {
+    let model = camera();
+    let layout = TargetLayout::paper_default();
+    let mut missed = Vec::new();
+    let mut worst_px: f64 = 0.0;
+    for height_m in [4.0, 4.5, 5.0, 5.5, 6.0, 6.5, 7.0] {
+        for (tilt_deg, offset_m) in [(0.0, (0.0, 0.0)), (4.0, (0.1, -0.05)), (9.0, (-0.2, 0.1))] {
+            let v = view(height_m, tilt_deg, offset_m);
+            let frame = render(&v);
+            let image = RgbImageRef {
+                width: frame.width() as usize,
+                height: frame.height() as usize,
+                pixels: frame.as_raw(),
+            };
+            let square = detect_red_square_through(
+                &image,
+                &LandmarkConfig::default(),
+                &mut LandmarkScratch::default(),
+                Some(&model as &dyn LensMap),
+            )
+            .unwrap()
+            .unwrap();
+            if square.corners_seen() < 4 {
+                missed.push((height_m, tilt_deg, square.corners_seen()));
+                continue;
+            }
+            let h = 0.5 * layout.square_side_m;
+            let truths: Vec<_> = [(h, h), (h, -h), (-h, -h), (-h, h)]
+                .iter()
+                .map(|&(x, y)| {
+                    project_deck_point(
+                        &model,
+                        &CameraMount::default(),
+                        &v,
+                        &Vector3::new(x, y, 0.0),
+                    )
+                    .unwrap()
+                })
+                .collect();
+            for corner in square.corners_px.iter().flatten() {
+                let nearest = truths
+                    .iter()
+                    .map(|t| (corner - t).norm())
+                    .fold(f64::INFINITY, f64::min);
+                worst_px = worst_px.max(nearest);
+            }
+        }
+    }
+    assert!(
+        missed.is_empty(),
+        "corners seen (height m, tilt °, corners): {missed:?}"
+    );
+    assert!(
+        worst_px < 0.5,
+        "worst corner {worst_px:.3} px from the truth"
     );
 }

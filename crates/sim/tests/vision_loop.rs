@@ -363,3 +363,30 @@ fn a_declared_rangefinder_gives_the_cut_its_height() {
     assert!((0.4..0.45).contains(&range), "{range}");
     assert!((gps - 0.4).abs() > (range - 0.4).abs());
 }
+
+/// Hovering 8 m over the patrol boat's target, the red square is ~40 px across and the red band
+/// between its edge and its tags' white borders ~3 px: its sides must still be fitted in nearly
+/// every frame, or the hover never sees the square whole and the landing never starts (it did
+/// not, for this deck texture, before the side fit had a window short on the red side).
+#[test]
+fn the_square_is_seen_whole_from_the_hover_height_over_the_patrol_boat() {
+    let s = scenario(
+        "patrol-ss4",
+        &[
+            "duration_s=4",
+            "seed=9",
+            "deck.sea_state=0",
+            "wind.speed_mps=0",
+            "deck.speed_mps=5",
+            "initial.velocity_mps=[5, 0, 0]",
+        ],
+    );
+    let result = run(&s).unwrap();
+    let vision = summary(&s, &result).vision.unwrap();
+    eprintln!(
+        "patrol boat from the hover: q in {} of {} frames",
+        vision.frames_with_q, vision.frames
+    );
+    assert!(vision.frames_with_q * 10 >= vision.frames * 9);
+    assert!(result.events.landing_started_s.is_some());
+}

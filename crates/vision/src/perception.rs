@@ -573,14 +573,48 @@ impl Perception {
         let lens_camera = (!camera.distortion().is_none()).then_some(camera);
         // Stage 1, two tasks: the red square → q and the height; this frame's grey pyramid and
         // the points chosen in the previous frame's.
+        // Tags as big as the last frame's are found at half resolution: near the deck they
+        // fill the view, and a quarter of the pixels is most of the markers' cost.
+        let smallest_side_px = markers_found
+            .iter()
+            .flat_map(|m| (0..4).map(|k| (m.corners_px[(k + 1) % 4] - m.corners_px[k]).norm()))
+            .reduce(f64::min);
+        let marker_detection = MarkerConfig {
+            quad_decimation: if smallest_side_px.is_some_and(|side| {
+                side >= HALF_RESOLUTION_MARKER_SIDES * config.marker_detection.min_side_px
+            }) {
+                2
+            } else {
+                config.marker_detection.quad_decimation
+            },
+            ..config.marker_detection
+        };
         let (square, ()) = rayon::join(
             || {
-                detect_red_square_through(
+                let square = detect_red_square_through(
                     frame,
                     &config.landmarks,
                     landmark_scratch,
                     lens_camera.map(|c| c as &dyn LensMap),
-                )
+                );
+                // The markers where the square's four corners are not all seen, on this side of
+                // the fork (the other, the grey image and its pyramid, takes longer).
+                markers_found.clear();
+                let corners_seen = match &square {
+                    Ok(Some(square)) => square.corners_px.iter().flatten().count(),
+                    _ => 0,
+                };
+                if config.markers && corners_seen < 4 {
+                    detect_markers(
+                        frame,
+                        markers,
+                        &marker_detection,
+                        lens_camera.map(|c| c as &dyn LensMap),
+                        marker_scratch,
+                        markers_found,
+                    );
+                }
+                square
             },
             || {
                 rgb_to_gray(frame, gray);
@@ -632,17 +666,6 @@ impl Perception {
             DeckNormalSource::Image { .. } => deck_normal_from_square(camera, mount, &square_px),
         };
         let (eta, image_plane) = fused_deck_normal(config.deck_normal, &attitude_eta, image_plane);
-        markers_found.clear();
-        if config.markers && landmarks_seen < 4 {
-            detect_markers(
-                frame,
-                markers,
-                &config.marker_detection,
-                lens_camera.map(|c| c as &dyn LensMap),
-                marker_scratch,
-                markers_found,
-            );
-        }
         landmarks.clear();
         for found in markers_found.iter() {
             let in_deck = markers[found.index].corners_in_deck_m();
@@ -902,6 +925,10 @@ fn predict_track(
         _ => *pixel,
     }
 }
+
+/// Markers whose sides were at least this many times `min_side_px` in the last frame are
+/// searched at half resolution in this one (still at least twice the smallest side there).
+const HALF_RESOLUTION_MARKER_SIDES: f64 = 4.0;
 
 /// The camera's lens for the red-square detector: ideal pixels are the pinhole projection of
 /// the undistorted ray with the same intrinsics.

@@ -1,7 +1,6 @@
 //! Step 2 of the method: the red runs joined into 8-connected components (union–find over
 //! runs), the largest component, and membership of a pixel in it.
 
-use super::RgbImageRef;
 use super::mask::Run;
 
 pub(super) fn find_root(parent: &mut [usize], mut i: usize) -> usize {
@@ -13,29 +12,30 @@ pub(super) fn find_root(parent: &mut [usize], mut i: usize) -> usize {
     i
 }
 
-/// Run-length encodes the mask that `fill_row` makes of each RGB row (given its index: the red
-/// test, the markers' dark test) and unions 8-connected runs of adjacent rows. The lower index always
-/// becomes the root, so a component's root is its first run in raster order.
+/// Run-length encodes the mask that `fill_row` makes of each row of a `width × height` image
+/// (given the row's index: the red test on the frame, the markers' dark test on a value plane)
+/// and unions 8-connected runs of adjacent rows. The lower index always becomes the root, so a
+/// component's root is its first run in raster order.
 pub(super) fn label_runs(
-    image: &RgbImageRef,
-    fill_row: impl Fn(usize, &[u8], &mut [u8]),
+    (width, height): (usize, usize),
+    fill_row: impl Fn(usize, &mut [u8]),
     mask_row: &mut Vec<u8>,
     runs: &mut Vec<Run>,
     row_first: &mut Vec<usize>,
     parent: &mut Vec<usize>,
 ) {
-    let w = image.width;
+    let w = width;
     mask_row.clear();
     mask_row.resize(w, 0);
     runs.clear();
     row_first.clear();
     parent.clear();
     let mut prev_first = 0;
-    for (v, row) in image.pixels.chunks_exact(3 * w).enumerate() {
+    for v in 0..height {
         // The mask's 16-bit min/max need SSE4.1 at least: on the wide vector unit.
         crate::simd::with_wide_vectors(
             #[inline(always)]
-            || fill_row(v, row, mask_row),
+            || fill_row(v, mask_row),
         );
         let first = runs.len();
         row_first.push(first);

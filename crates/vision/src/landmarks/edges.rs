@@ -147,13 +147,41 @@ fn robust_fit(pts: &mut Vec<V2>, values: &mut Vec<f64>, n_ref: V2) -> Option<(Li
     Some((line, (ss / pts.len() as f64).sqrt()))
 }
 
+/// Extent of a sampling window across an edge, in pixels from the predicted edge pixel: `red`
+/// into the square, `outside` onto the deck (the window has `red + outside + 1` pixels).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Window {
+    red: isize,
+    outside: isize,
+}
+
+impl Window {
+    const fn symmetric(half: isize) -> Self {
+        Self {
+            red: half,
+            outside: half,
+        }
+    }
+}
+
+/// The windows tried in turn for a side's first pass. Symmetric ones first (the frames they fit
+/// are unchanged by the last); then one short on the red side and long on the deck side, for a
+/// distant target whose red band between the edge and the tags' white borders is ~3 px wide,
+/// where ±3 and ±4 reach the tags and ±2 ends on the edge's own blur.
+const FIRST_PASS_WINDOWS: [Window; 4] = [
+    Window::symmetric(4),
+    Window::symmetric(3),
+    Window::symmetric(2),
+    Window { red: 2, outside: 4 },
+];
+
 /// One area-sampling pass along `guide` for the arc-length range `[t0, t1]`, with windows of
-/// `2 * half + 1` pixels across the edge. Leaves the inlier edge points in `bufs.pts`.
+/// `window` across the edge. Leaves the inlier edge points in `bufs.pts`.
 fn refine_pass(
     img: &Img,
     guide: &Line,
     (t0, t1): (f64, f64),
-    half: isize,
+    window: Window,
     bufs: &mut FitBufs,
 ) -> Option<EdgeFit> {
     // Sample along u (columns) for sides closer to horizontal, along v (rows) otherwise, so the
@@ -177,7 +205,9 @@ fn refine_pass(
     let (lo, hi) = (lo as isize, hi as isize);
     // Outward normal pointing to +b means the red side is at lower b.
     let red_low = nb > 0.0;
-    let n = 2 * half + 1;
+    let n = window.red + window.outside + 1;
+    // Pixels from the window's first pixel (lowest b) to the predicted edge pixel.
+    let before = if red_low { window.red } else { window.outside };
     let at = |a: isize, b: isize| {
         if along_u {
             img.redness(a as usize, b as usize)
@@ -191,7 +221,7 @@ fn refine_pass(
         if !b_pred.is_finite() {
             continue;
         }
-        let w0 = b_pred.round() as isize - half;
+        let w0 = b_pred.round() as isize - before;
         let w1 = w0 + n - 1;
         if w0 < 0 || w1 >= len_b as isize {
             continue;
@@ -326,15 +356,18 @@ pub(super) fn measure_sides(
         if (t1 - t0).is_nan() || t1 - t0 < 6.0 {
             continue;
         }
-        // Windows of ±4 px across the edge first; narrower ones where the red band inside the
-        // edge is thinner than that (a distant target: the tags come within 4 px of the edge).
-        let Some((first, half)) = [4, 3, 2]
-            .into_iter()
-            .find_map(|half| refine_pass(img, &guide, (t0, t1), half, bufs).map(|f| (f, half)))
-        else {
+        // Wide windows first; narrower or lopsided ones where the red band inside the edge is
+        // thinner than that (a distant target: the tags come within 4 px of the edge).
+        let Some((first, window)) = FIRST_PASS_WINDOWS.into_iter().find_map(|window| {
+            refine_pass(img, &guide, (t0, t1), window, bufs).map(|f| (f, window))
+        }) else {
             continue;
         };
-        let Some(fit) = refine_pass(img, &first.line, (t0, t1), half.min(3), bufs) else {
+        let refine_window = Window {
+            red: window.red.min(3),
+            outside: window.outside.min(3),
+        };
+        let Some(fit) = refine_pass(img, &first.line, (t0, t1), refine_window, bufs) else {
             continue;
         };
         // Straightness is judged where the side is straight: in ideal pixels, with a lens

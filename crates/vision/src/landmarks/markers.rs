@@ -31,7 +31,7 @@
 //!
 //! Pixel convention as for the red square: pixel centres at integer coordinates.
 
-use nalgebra::{Matrix3, Point2, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix2, Matrix3, Point2, SMatrix, SVector, Vector3};
 
 use super::components::{find_root, label_runs};
 use super::mask::Run;
@@ -48,6 +48,10 @@ pub struct MarkerConfig {
     pub max_bit_errors: u32,
     /// The least difference between the white and the black ring's mean values (0–255).
     pub min_contrast: f64,
+    /// 1, or 2 to search the quadrilaterals at half the resolution (each tag still decoded and
+    /// its corners refined at full resolution): a quarter of the pixels for tags whose sides are
+    /// several times `min_side_px`, as near the deck. Values above 2 act as 2.
+    pub quad_decimation: usize,
 }
 
 impl Default for MarkerConfig {
@@ -56,6 +60,7 @@ impl Default for MarkerConfig {
             min_side_px: 16.0,
             max_bit_errors: 2,
             min_contrast: 40.0,
+            quad_decimation: 1,
         }
     }
 }
@@ -77,12 +82,17 @@ pub struct DetectedMarker {
 /// Reusable buffers of [`detect_markers`].
 #[derive(Debug, Default)]
 pub struct MarkerScratch {
+    value_plane: Vec<u8>,
+    half_plane: Vec<u8>,
+    pair_sums: Vec<u16>,
     mask_row: Vec<u8>,
     runs: Vec<Run>,
     row_first: Vec<usize>,
     parent: Vec<usize>,
     tile_thresholds: Vec<u8>,
     tile_extremes: Vec<(u8, u8)>,
+    column_extremes: (Vec<u8>, Vec<u8>),
+    pixel_thresholds: Vec<u8>,
     bounds: Vec<Bounds>,
     candidate_of_root: Vec<usize>,
     row_ends: Vec<Vec<V2>>,
@@ -100,28 +110,88 @@ struct Bounds {
     v_max: usize,
 }
 
-/// The frame's largest channel at a pixel.
-fn value_at(image: &RgbImageRef, u: usize, v: usize) -> u8 {
-    let i = 3 * (v * image.width + u);
-    let p = &image.pixels[i..i + 3];
-    p[0].max(p[1]).max(p[2])
+/// The frame's largest channel (the HSV value) at every pixel, row by row: computed once per
+/// frame, it is what the mask, the cells and the side profiles all read.
+#[derive(Clone, Copy)]
+struct ValuePlane<'a> {
+    width: usize,
+    height: usize,
+    values: &'a [u8],
 }
 
-/// The largest channel, bilinearly interpolated at `pixel`; `None` outside the pixel centres.
-fn value_bilinear(image: &RgbImageRef, pixel: V2) -> Option<f64> {
-    let (u, v) = (pixel.x, pixel.y);
-    if !(u >= 0.0 && v >= 0.0) {
-        return None;
+impl<'a> ValuePlane<'a> {
+    fn fill(image: &RgbImageRef, values: &'a mut Vec<u8>) -> Self {
+        values.clear();
+        values.resize(image.width * image.height, 0);
+        crate::simd::with_wide_vectors(
+            #[inline(always)]
+            || {
+                for (value, p) in values.iter_mut().zip(image.pixels.chunks_exact(3)) {
+                    *value = p[0].max(p[1]).max(p[2]);
+                }
+            },
+        );
+        Self {
+            width: image.width,
+            height: image.height,
+            values,
+        }
     }
-    let (u0, v0) = (u.floor() as usize, v.floor() as usize);
-    if u0 + 1 >= image.width || v0 + 1 >= image.height {
-        return None;
+
+    /// The plane at half the resolution (each value the rounded mean of a 2 × 2 block; an odd
+    /// last row or column is dropped), in `values`.
+    fn half<'b>(&self, values: &'b mut Vec<u8>, pair_sums: &mut Vec<u16>) -> ValuePlane<'b> {
+        let (width, height) = (self.width / 2, self.height / 2);
+        values.clear();
+        values.resize(width * height, 0);
+        pair_sums.clear();
+        pair_sums.resize(2 * width, 0);
+        crate::simd::with_wide_vectors(
+            #[inline(always)]
+            || {
+                for (v, out) in values.chunks_exact_mut(width).enumerate() {
+                    // Rows summed first, then column pairs: both passes vectorise.
+                    let (top, bottom) = (self.row(2 * v), self.row(2 * v + 1));
+                    for ((sum, &a), &b) in pair_sums.iter_mut().zip(top).zip(bottom) {
+                        *sum = u16::from(a) + u16::from(b);
+                    }
+                    for (value, pair) in out.iter_mut().zip(pair_sums.chunks_exact(2)) {
+                        *value = ((pair[0] + pair[1] + 2) / 4) as u8;
+                    }
+                }
+            },
+        );
+        ValuePlane {
+            width,
+            height,
+            values,
+        }
     }
-    let (fu, fv) = (u - u0 as f64, v - v0 as f64);
-    let at = |du, dv| f64::from(value_at(image, u0 + du, v0 + dv));
-    let top = at(0, 0) + (at(1, 0) - at(0, 0)) * fu;
-    let bottom = at(0, 1) + (at(1, 1) - at(0, 1)) * fu;
-    Some(top + (bottom - top) * fv)
+
+    fn row(&self, v: usize) -> &'a [u8] {
+        &self.values[v * self.width..][..self.width]
+    }
+
+    /// The value bilinearly interpolated at `pixel`; `None` outside the pixel centres.
+    fn bilinear(&self, pixel: V2) -> Option<f64> {
+        let (u, v) = (pixel.x, pixel.y);
+        if !(u >= 0.0 && v >= 0.0) {
+            return None;
+        }
+        let (u0, v0) = (u as usize, v as usize);
+        if u0 + 1 >= self.width || v0 + 1 >= self.height {
+            return None;
+        }
+        let (fu, fv) = (u - u0 as f64, v - v0 as f64);
+        let i = v0 * self.width + u0;
+        let top = &self.values[i..i + 2];
+        let bottom = &self.values[i + self.width..i + self.width + 2];
+        let (t0, t1) = (f64::from(top[0]), f64::from(top[1]));
+        let (b0, b1) = (f64::from(bottom[0]), f64::from(bottom[1]));
+        let top = t0 + (t1 - t0) * fu;
+        let bottom = b0 + (b1 - b0) * fu;
+        Some(top + (bottom - top) * fv)
+    }
 }
 
 /// Image and ideal pixels, through the lens when there is one.
@@ -165,6 +235,9 @@ pub fn detect_markers(
         return;
     }
     let MarkerScratch {
+        value_plane,
+        half_plane,
+        pair_sums,
         mask_row,
         runs,
         row_first,
@@ -176,25 +249,50 @@ pub fn detect_markers(
         edge_points,
         tile_thresholds,
         tile_extremes,
+        column_extremes,
+        pixel_thresholds,
     } = scratch;
-    let tiles_across =
-        tile_thresholds_of(image, config.min_contrast, tile_extremes, tile_thresholds);
+    let plane = ValuePlane::fill(image, value_plane);
+    // The plane the quadrilaterals are searched in: the frame's, or half its resolution.
+    let decimation = if config.quad_decimation >= 2 && w >= 6 && h >= 6 {
+        2
+    } else {
+        1
+    };
+    let search = if decimation == 2 {
+        plane.half(half_plane, pair_sums)
+    } else {
+        plane
+    };
+    let (w, h) = (search.width, search.height);
+    let min_side_px = config.min_side_px / decimation as f64;
+    let tiles_across = tile_thresholds_of(
+        &search,
+        config.min_contrast,
+        column_extremes,
+        tile_extremes,
+        tile_thresholds,
+    );
     if tile_thresholds.iter().all(|&t| t == 0) {
         return;
     }
-    let thresholds = &*tile_thresholds;
+    // Each tile row's thresholds spread over its pixels, so the mask is one comparison per pixel.
+    pixel_thresholds.clear();
+    for tile_row in tile_thresholds.chunks_exact(tiles_across) {
+        for &threshold in tile_row {
+            pixel_thresholds.extend_from_slice(&[threshold; TILE_PX]);
+        }
+        pixel_thresholds.truncate(pixel_thresholds.len() - (tiles_across * TILE_PX - w));
+    }
+    let thresholds = &*pixel_thresholds;
     label_runs(
-        image,
+        (w, h),
         #[inline(always)]
-        |v, row, mask| {
-            let tile_row = &thresholds[(v / TILE_PX) * tiles_across..][..tiles_across];
-            for (tile, (mask, pixels)) in tile_row
-                .iter()
-                .zip(mask.chunks_mut(TILE_PX).zip(row.chunks(3 * TILE_PX)))
+        |v, mask| {
+            let row_thresholds = &thresholds[(v / TILE_PX) * w..][..w];
+            for ((m, &value), &threshold) in mask.iter_mut().zip(search.row(v)).zip(row_thresholds)
             {
-                for (m, p) in mask.iter_mut().zip(pixels.chunks_exact(3)) {
-                    *m = u8::from(p[0].max(p[1]).max(p[2]) < *tile);
-                }
+                *m = u8::from(value < threshold);
             }
         },
         mask_row,
@@ -225,9 +323,9 @@ pub fn detect_markers(
         b.v_max = b.v_max.max(run.v);
     }
     // Candidates: big enough for a decodable tag, clear of the border.
-    let min_extent = (0.7 * config.min_side_px) as usize;
+    let min_extent = (0.7 * min_side_px) as usize;
     // The black ring alone covers 7/16 of the tag's square.
-    let min_area = (0.4 * config.min_side_px * config.min_side_px) as usize;
+    let min_area = (0.4 * min_side_px * min_side_px) as usize;
     candidate_of_root.clear();
     candidate_of_root.resize(runs.len(), usize::MAX);
     let mut candidates = 0;
@@ -261,13 +359,19 @@ pub fn detect_markers(
     let pixels = Pixels { lens };
     for ends in row_ends.iter().take(candidates) {
         convex_hull(ends, hull);
-        let Some(quad) = quadrilateral(hull, config.min_side_px) else {
+        let Some(quad) = quadrilateral(hull, min_side_px) else {
             continue;
         };
-        let Some(decoded) = decode(image, &pixels, &quad, markers, config) else {
+        // A half-resolution pixel i covers the frame's pixels 2i and 2i + 1.
+        let quad = quad
+            .map(|corner| corner * decimation as f64 + V2::repeat(0.5 * (decimation - 1) as f64));
+        let Some(decoded) = decode(&plane, &pixels, &quad, markers, config) else {
             continue;
         };
-        let Some(corners_px) = refine_corners(image, &pixels, &decoded, edge_points) else {
+        // A third pass for corners from the half-resolution search, which start farther off.
+        let passes = 1 + decimation;
+        let Some(corners_px) = refine_corners(&plane, &pixels, &decoded, passes, edge_points)
+        else {
             continue;
         };
         let detection = DetectedMarker {
@@ -284,32 +388,61 @@ pub fn detect_markers(
     }
 }
 
+/// The most profiles across one side in the last refinement pass, and in the passes before it
+/// (which only bring the sides close): a line through 32 edge points is already far inside the
+/// corners' 0.3 px, and a tag close to the camera has sides of hundreds of pixels.
+const MAX_PROFILES_PER_SIDE: usize = 32;
+const MAX_PROFILES_PER_SIDE_EARLY: usize = 12;
+
 /// Tile side of the local threshold (px).
 const TILE_PX: usize = 8;
 
 /// Each tile's threshold (module docs, step 1; 0 where nothing is dark) into `thresholds`, row
 /// by row; returns the tiles across.
 fn tile_thresholds_of(
-    image: &RgbImageRef,
+    plane: &ValuePlane,
     min_contrast: f64,
+    (column_low, column_high): &mut (Vec<u8>, Vec<u8>),
     extremes: &mut Vec<(u8, u8)>,
     thresholds: &mut Vec<u8>,
 ) -> usize {
     let (across, down) = (
-        image.width.div_ceil(TILE_PX),
-        image.height.div_ceil(TILE_PX),
+        plane.width.div_ceil(TILE_PX),
+        plane.height.div_ceil(TILE_PX),
     );
     extremes.clear();
-    extremes.resize(across * down, (u8::MAX, 0));
-    for (v, row) in image.pixels.chunks_exact(3 * image.width).enumerate() {
-        let tiles = &mut extremes[(v / TILE_PX) * across..][..across];
-        for (tile, pixels) in tiles.iter_mut().zip(row.chunks(3 * TILE_PX)) {
-            for p in pixels.chunks_exact(3) {
-                let value = p[0].max(p[1]).max(p[2]);
-                tile.0 = tile.0.min(value);
-                tile.1 = tile.1.max(value);
-            }
-        }
+    // Per tile row: each column's extremes over the rows (element-wise, vectorised), then each
+    // tile's over its columns.
+    for ty in 0..down {
+        column_low.clear();
+        column_low.resize(plane.width, u8::MAX);
+        column_high.clear();
+        column_high.resize(plane.width, 0);
+        crate::simd::with_wide_vectors(
+            #[inline(always)]
+            || {
+                for v in ty * TILE_PX..((ty + 1) * TILE_PX).min(plane.height) {
+                    let row = plane.row(v);
+                    for ((low, high), &value) in
+                        column_low.iter_mut().zip(column_high.iter_mut()).zip(row)
+                    {
+                        *low = (*low).min(value);
+                        *high = (*high).max(value);
+                    }
+                }
+            },
+        );
+        extremes.extend(
+            column_low
+                .chunks(TILE_PX)
+                .zip(column_high.chunks(TILE_PX))
+                .map(|(low, high)| {
+                    (
+                        low.iter().fold(u8::MAX, |a, &b| a.min(b)),
+                        high.iter().fold(0, |a, &b| a.max(b)),
+                    )
+                }),
+        );
     }
     thresholds.clear();
     thresholds.resize(across * down, 0);
@@ -438,7 +571,7 @@ fn apply(h: &Matrix3<f64>, x: f64, y: f64) -> Option<V2> {
 /// The 10 × 10 cells' values at their centres, the tag's square mapped to `corners_ideal`;
 /// `None` for a cell outside the image (or the lens model).
 fn sample_cells(
-    image: &RgbImageRef,
+    plane: &ValuePlane,
     pixels: &Pixels,
     corners_ideal: &[V2; 4],
 ) -> Option<[[Option<f64>; 10]; 10]> {
@@ -450,15 +583,43 @@ fn sample_cells(
         for (column, value) in values.iter_mut().enumerate() {
             *value = apply(&h, centre(column), centre(row))
                 .and_then(|ideal| pixels.image(ideal))
-                .and_then(|pixel| value_bilinear(image, pixel));
+                .and_then(|pixel| plane.bilinear(pixel));
         }
     }
     Some(cells)
 }
 
+/// Whether cell (row, column) of the 10 × 10 grid is on ring `k` (0: the white ring, 1: the
+/// black one).
+fn ring(k: usize, row: usize, column: usize) -> bool {
+    (row == k || column == k || row == 9 - k || column == 9 - k)
+        && (k..=9 - k).contains(&row)
+        && (k..=9 - k).contains(&column)
+}
+
+/// The black ring's and the white ring's mean values from the sampled cells (the white ring's
+/// cells in the image); `None` when a black-ring cell is outside it.
+fn ring_levels(sampled: &[[Option<f64>; 10]; 10]) -> Option<(f64, f64)> {
+    let (mut black, mut white, mut black_n, mut white_n) = (0.0, 0.0, 0.0, 0.0);
+    for (row, values) in sampled.iter().enumerate() {
+        for (column, &value) in values.iter().enumerate() {
+            if ring(0, row, column) {
+                if let Some(value) = value {
+                    white += value;
+                    white_n += 1.0;
+                }
+            } else if ring(1, row, column) {
+                black += value?;
+                black_n += 1.0;
+            }
+        }
+    }
+    (white_n > 0.0).then(|| (black / black_n, white / white_n))
+}
+
 /// Reads the quadrilateral (image pixels) as one of `markers`.
 fn decode(
-    image: &RgbImageRef,
+    plane: &ValuePlane,
     pixels: &Pixels,
     quad_px: &[V2; 4],
     markers: &[FiducialMarker],
@@ -470,7 +631,7 @@ fn decode(
         pixels.ideal(quad_px[2])?,
         pixels.ideal(quad_px[3])?,
     ];
-    let sampled = sample_cells(image, pixels, &ideal)?;
+    let sampled = sample_cells(plane, pixels, &ideal)?;
     // The white ring may reach beyond the image; the black square must be inside.
     let mut cells = [[0.0; 10]; 10];
     let mut white_seen = 0;
@@ -490,27 +651,7 @@ fn decode(
     if white_seen < 12 {
         return None;
     }
-    let ring = |k: usize, row: usize, column: usize| {
-        (row == k || column == k || row == 9 - k || column == 9 - k)
-            && (k..=9 - k).contains(&row)
-            && (k..=9 - k).contains(&column)
-    };
-    let (mut black, mut white, mut black_n, mut white_n) = (0.0, 0.0, 0.0, 0.0);
-    for (row, values) in cells.iter().enumerate() {
-        for (column, &value) in values.iter().enumerate() {
-            if ring(0, row, column) {
-                if sampled[row][column].is_none() {
-                    continue;
-                }
-                white += value;
-                white_n += 1.0;
-            } else if ring(1, row, column) {
-                black += value;
-                black_n += 1.0;
-            }
-        }
-    }
-    let (black, white) = (black / black_n, white / white_n);
+    let (black, white) = ring_levels(&sampled)?;
     if white - black < config.min_contrast {
         return None;
     }
@@ -565,18 +706,34 @@ fn decode(
 /// The corners to sub-pixel from profiles across the sides (module docs, step 5), in image
 /// pixels, in the tag's order.
 fn refine_corners(
-    image: &RgbImageRef,
+    plane: &ValuePlane,
     pixels: &Pixels,
     decoded: &Decoded,
+    passes: usize,
     edge_points: &mut Vec<V2>,
 ) -> Option<[V2; 4]> {
     let mut corners = decoded.corners_ideal;
-    for _pass in 0..2 {
+    let mut levels = (decoded.black, decoded.white);
+    for pass in 0..passes {
         let centre = corners.iter().sum::<V2>() / 4.0;
+        let max_profiles = if pass + 1 < passes {
+            MAX_PROFILES_PER_SIDE_EARLY
+        } else {
+            MAX_PROFILES_PER_SIDE
+        };
         let mut lines = [(V2::zeros(), V2::zeros()); 4];
         for (side, line) in lines.iter_mut().enumerate() {
             let (from, to) = (corners[side], corners[(side + 1) % 4]);
-            *line = side_line(image, pixels, decoded, from, to, centre, edge_points)?;
+            *line = side_line(
+                plane,
+                pixels,
+                levels,
+                max_profiles,
+                from,
+                to,
+                centre,
+                edge_points,
+            )?;
         }
         let mut refined = corners;
         for (k, corner) in refined.iter_mut().enumerate() {
@@ -593,6 +750,14 @@ fn refine_corners(
             return None;
         }
         corners = refined;
+        // The rings' levels again from the refined corners: the first corners' cells can reach
+        // into the blur at the rings' edges, and wrong levels move every edge point.
+        if pass + 1 < passes
+            && let Some(refined_levels) =
+                sample_cells(plane, pixels, &corners).and_then(|cells| ring_levels(&cells))
+        {
+            levels = refined_levels;
+        }
     }
     Some([
         pixels.image(corners[0])?,
@@ -605,9 +770,10 @@ fn refine_corners(
 /// The line (a point and a unit direction, ideal pixels) of the side from `from` to `to`
 /// (ideal pixels), fitted through edge points found across it.
 fn side_line(
-    image: &RgbImageRef,
+    plane: &ValuePlane,
     pixels: &Pixels,
-    decoded: &Decoded,
+    (black, white): (f64, f64),
+    max_profiles: usize,
     from: V2,
     to: V2,
     centre: V2,
@@ -620,49 +786,85 @@ fn side_line(
     if reach < 1.0 {
         return None;
     }
-    let contrast = decoded.white - decoded.black;
-    // Away from the corners by more than a profile's reach.
+    let contrast = white - black;
+    // Away from the corners by more than a profile's reach; about one profile per pixel along
+    // the side, at most `max_profiles` (a close tag's long sides need no more).
     let margin = (reach + 1.0) / length;
-    let samples = (length * (1.0 - 2.0 * margin)).floor().max(0.0) as usize;
+    let samples = ((length * (1.0 - 2.0 * margin)).floor().max(0.0) as usize).min(max_profiles);
     edge_points.clear();
-    const STEP_PX: f64 = 0.25;
-    let steps = (2.0 * reach / STEP_PX).round() as usize;
+    // The samples span exactly [−reach, reach] (a span the step does not divide would bias the
+    // integral by the overshoot).
+    const MAX_STEP_PX: f64 = 0.5;
+    let steps = (2.0 * reach / MAX_STEP_PX).ceil() as usize;
+    let step_px = 2.0 * reach / steps as f64;
+    let inside = pixels.image(centre)?;
+    let along_ideal = (to - from) / length;
+    let across_ideal = V2::new(-along_ideal.y, along_ideal.x);
+    let ideal_from_side = Matrix2::from_columns(&[along_ideal, across_ideal]);
+    // The lens along the side, linearised per profile: a profile's few pixels are far too short
+    // for its curvature to matter (≪ 0.01 px). Its Jacobian (image offsets per unit step along
+    // and across the side) varies slowly along the side: evaluated at the side's ends and
+    // middle and interpolated (a quadratic in t), it costs 9 forward maps a side instead of an
+    // inverse map per profile.
+    let image_from_side_at = |t: f64| {
+        let on_side = from + (to - from) * t;
+        let at = pixels.image(on_side)?;
+        let ahead = pixels.image(on_side + 0.5 * along_ideal)?;
+        let beside = pixels.image(on_side + 0.5 * across_ideal)?;
+        Some(Matrix2::from_columns(&[
+            2.0 * (ahead - at),
+            2.0 * (beside - at),
+        ]))
+    };
+    let (t_first, t_last) = (margin, 1.0 - margin);
+    let t_middle = 0.5 * (t_first + t_last);
+    let (j_first, j_middle, j_last) = (
+        image_from_side_at(t_first)?,
+        image_from_side_at(t_middle)?,
+        image_from_side_at(t_last)?,
+    );
+    let half_span = 0.5 * (t_last - t_first);
     for i in 0..samples {
         let t = margin + (1.0 - 2.0 * margin) * (i as f64 + 0.5) / samples as f64;
         let on_side = from + (to - from) * t;
-        let near = from + (to - from) * (t + 0.5 / length);
-        let (Some(at), Some(ahead)) = (pixels.image(on_side), pixels.image(near)) else {
+        let Some(at) = pixels.image(on_side) else {
             continue;
         };
-        let Some(direction) = (ahead - at).try_normalize(1e-12) else {
+        // Lagrange weights of the three nodes at x = (t − t_middle) / half_span ∈ [−1, 1].
+        let x = (t - t_middle) / half_span;
+        let image_from_side = j_first * (0.5 * x * (x - 1.0))
+            + j_middle * (1.0 - x * x)
+            + j_last * (0.5 * x * (x + 1.0));
+        // Turned back from the side's axes to the ideal (u, v) axes.
+        let Some(side_from_image) = image_from_side.try_inverse() else {
+            continue;
+        };
+        let ideal_from_image = ideal_from_side * side_from_image;
+        let Some(direction) = image_from_side.column(0).into_owned().try_normalize(1e-12) else {
             continue;
         };
         let mut normal = V2::new(-direction.y, direction.x);
-        let Some(inside) = pixels.image(centre) else {
-            continue;
-        };
         if normal.dot(&(at - inside)) < 0.0 {
             normal = -normal;
         }
         // ∫ n ds over [−reach, reach] of the value normalised 0 (black, inside) to 1 (white,
-        // outside) is reach − s_edge for a step at s_edge (trapezoid rule).
-        let mut integral = 0.0;
+        // outside) is reach − s_edge for a step at s_edge (trapezoid rule: its weights sum to
+        // `steps`, so the normalisation is applied once to the weighted sum).
+        let mut weighted_sum = 0.0;
         let mut ok = true;
         for k in 0..=steps {
-            let s = -reach + STEP_PX * k as f64;
-            let Some(value) = value_bilinear(image, at + normal * s) else {
+            let s = -reach + step_px * k as f64;
+            let Some(value) = plane.bilinear(at + normal * s) else {
                 ok = false;
                 break;
             };
             let weight = if k == 0 || k == steps { 0.5 } else { 1.0 };
-            integral += weight * STEP_PX * (value - decoded.black) / contrast;
+            weighted_sum += weight * value;
         }
+        let integral = step_px * (weighted_sum - steps as f64 * black) / contrast;
         let s_edge = reach - integral;
-        if ok
-            && s_edge.abs() < reach - 0.5
-            && let Some(ideal) = pixels.ideal(at + normal * s_edge)
-        {
-            edge_points.push(ideal);
+        if ok && s_edge.abs() < reach - 0.5 {
+            edge_points.push(on_side + ideal_from_image * (normal * s_edge));
         }
     }
     let mut line = fit_line(edge_points)?;

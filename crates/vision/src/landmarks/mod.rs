@@ -286,10 +286,11 @@ pub fn detect_red_square_through(
     } = scratch;
 
     let test = RedTest::new(&config.red);
+    let row_bytes = 3 * image.width;
     label_runs(
-        image,
+        (image.width, image.height),
         #[inline(always)]
-        |_, row, mask| test.fill_row(row, mask),
+        |v, mask| test.fill_row(&image.pixels[v * row_bytes..][..row_bytes], mask),
         mask_row,
         runs,
         row_first,
