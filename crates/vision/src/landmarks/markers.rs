@@ -3,12 +3,16 @@
 //! square still fits in the view.
 //!
 //! # Method
-//! 1. **Dark mask.** A pixel is dark when its largest channel (the HSV value) is below a local
-//!    threshold: halfway between the least and the largest value over the 3 × 3 tiles of 8 × 8
-//!    pixels around it, where they differ by at least `min_contrast` (elsewhere nothing is
-//!    dark: a uniform patch of deck holds no tag). A tag's black cells are dark; its white
-//!    cells, its white ring and the red square around it are bright. (A threshold for the whole
-//!    frame fails where the target is a small part of it.)
+//! 0. **Value plane.** The frame's largest channel (the HSV value) per pixel, once per frame;
+//!    steps 1–3 run on it or, for tags several times the smallest side (as near the deck), on
+//!    its half-resolution copy (2 × 2 means: a quarter of the pixels), steps 4–5 always at full
+//!    resolution.
+//! 1. **Dark mask.** A pixel is dark when its value is below a local threshold: halfway between
+//!    the least and the largest value over the 3 × 3 tiles of 8 × 8 pixels around it, where
+//!    they differ by at least `min_contrast` (elsewhere nothing is dark: a uniform patch of deck
+//!    holds no tag). A tag's black cells are dark; its white cells, its white ring and the red
+//!    square around it are bright. (A threshold for the whole frame fails where the target is a
+//!    small part of it.)
 //! 2. **Components.** The dark runs joined into 8-connected components (union–find over runs,
 //!    as for the red square). A tag's black ring, with the black data cells that touch it, is one
 //!    component; components too small for `min_side_px` or touching the image border are
@@ -22,12 +26,15 @@
 //!    cells, read at the levels' midpoint in each of the four rotations, must match one of the
 //!    layout's markers within `max_bit_errors` bits (the family's codes differ in 11 or more).
 //!    The matching rotation puts the corners in the tag's order.
-//! 5. **Sub-pixel corners.** Across each side, at about every pixel along it away from the
-//!    corners, a profile of the value normalised between the black and white levels; for a step
+//! 5. **Sub-pixel corners.** Across each side, away from the corners, profiles of the value
+//!    normalised between the black and white levels, spanning exactly ±reach; for a step
 //!    blurred by any symmetric kernel (area sampling, optics) the profile's integral places the
 //!    edge exactly. A total-least-squares line through the edge points (in ideal pixels with a
-//!    lens, where the sides are straight; a second pass without outliers), and the corners at
-//!    the lines' intersections. Twice: the second pass profiles across the refined sides.
+//!    lens, where the sides are straight, the lens linearised over each short profile; a
+//!    second fit without outliers), and the corners at the lines' intersections. Two passes
+//!    (three from a half-resolution quadrilateral), each across the sides the last refined, with
+//!    the rings' levels read again from its corners; the passes before the last use fewer
+//!    profiles.
 //!
 //! Pixel convention as for the red square: pixel centres at integer coordinates.
 
