@@ -52,9 +52,10 @@ impl TargetLostPolicy {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HoldFrame {
     /// The deck as last estimated: the horizontal deck velocity `V − R W d` (the autopilot's
-    /// velocity less the measured flow times the height) at the loss, flown on from there.
+    /// velocity less the measured flow times the height) at the loss, flown on from the
+    /// target's last estimated place.
     Deck,
-    /// The world: the position where the target was lost, as a GPS hold.
+    /// The world: a fixed position over the target's last estimated place, as a GPS hold.
     World,
 }
 

@@ -13,9 +13,9 @@ pub enum Phase {
     Track,
     /// The landing law.
     Land,
-    /// The target was lost: holding where it was lost, moved on at the deck's estimated
-    /// horizontal velocity (zero for a world hold), and climbing from there toward the ceiling
-    /// at the climb rate.
+    /// The target was lost: holding over where it was last seen (the vehicle's place where no
+    /// height was measured), moved on at the deck's estimated horizontal velocity (zero for a
+    /// world hold), and climbing from there toward the ceiling at the climb rate.
     TargetLost(LostTarget),
     /// The landing was given up.
     Aborted,
@@ -26,7 +26,8 @@ pub enum Phase {
 pub struct LostTarget {
     /// When the target was found lost (ns).
     pub since_ns: Nanos,
-    /// The estimated position there (m, world NED), if the autopilot has one.
+    /// Where the hold started (m, world NED): horizontally over the target's last estimated
+    /// place, at the vehicle's height, if the autopilot has a position.
     pub hold_position_in_world_m: Option<Vector3<f64>>,
     /// The velocity the hold moves with (m/s, world NED; zero for a world hold).
     pub deck_velocity_in_world_mps: Vector3<f64>,

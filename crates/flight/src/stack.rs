@@ -50,6 +50,11 @@ pub struct FlightStack {
     frames_with_target: u32,
     /// When the newest frame that measured `q` arrived (ns).
     centroid_arrived_ns: Option<Nanos>,
+    /// A frame measured `q` since the last tick.
+    centroid_fresh: bool,
+    /// Where the target centre was when `q` was last measured: what a lost target's hold
+    /// holds over.
+    target_seen: Option<TargetSeen>,
     /// The newest direct features, used once.
     direct: Option<VisualMeasurement>,
     /// The newest rangefinder reading (m), used once.
@@ -101,6 +106,8 @@ impl FlightStack {
             tracker,
             frames_with_target: 0,
             centroid_arrived_ns: None,
+            centroid_fresh: false,
+            target_seen: None,
             direct: None,
             range_m: None,
             phase,
@@ -194,6 +201,7 @@ impl FlightStack {
         if features.centroid_q.is_some() {
             self.frames_with_target += 1;
             self.centroid_arrived_ns = Some(arrived_ns);
+            self.centroid_fresh = true;
         } else {
             self.frames_with_target = 0;
         }
@@ -295,6 +303,11 @@ impl FlightStack {
         let commit_height_m = self.commit_height_m();
         let measured = self.measure(now_ns);
         self.measurement = measured.map(|(m, _)| m);
+        if std::mem::take(&mut self.centroid_fresh)
+            && let Some(seen) = measured.and_then(|(m, _)| TargetSeen::new(now_ns, estimate, &m))
+        {
+            self.target_seen = Some(seen);
+        }
         if self.cut.is_cut() {
             return Command::CutMotors;
         }
@@ -335,6 +348,18 @@ impl FlightStack {
                         (HoldFrame::Deck, Some((m, _))) => estimated_deck_velocity(estimate, &m),
                         _ => None,
                     };
+                    // Over the target where it was last seen, moved on with the deck since then
+                    // (the vehicle itself has drifted off it: that is why it was lost); at the
+                    // vehicle's height.
+                    let hold_position = position.map(|p| match self.target_seen {
+                        Some(seen) => {
+                            let since_s = seconds(now_ns.saturating_sub(seen.time_ns));
+                            let over = seen.position_in_world_m
+                                + deck_velocity.unwrap_or_else(Vector3::zeros) * since_s;
+                            Vector3::new(over.x, over.y, p.z)
+                        }
+                        None => p,
+                    });
                     if let Some(v) = deck_velocity {
                         self.events.held_deck_velocity_mps = Some([v.x, v.y, v.z]);
                     }
@@ -365,7 +390,7 @@ impl FlightStack {
                     };
                     self.phase = Phase::TargetLost(LostTarget {
                         since_ns: now_ns,
-                        hold_position_in_world_m: position,
+                        hold_position_in_world_m: hold_position,
                         deck_velocity_in_world_mps: deck_velocity.unwrap_or_else(Vector3::zeros),
                         ceiling_down_m,
                         above_deck_m,
@@ -586,6 +611,31 @@ fn hold(
 /// The deck's horizontal velocity (world NED) from the autopilot's velocity and the measured
 /// flow: `V_T = V − R W d`. `None` without a velocity estimate or a height, or when the estimate
 /// is not finite or implausible (over 30 m/s, faster than any ship).
+/// The target centre's estimated place at an instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TargetSeen {
+    time_ns: Nanos,
+    /// World NED (m); its horizontal part is what the hold uses.
+    position_in_world_m: Vector3<f64>,
+}
+
+impl TargetSeen {
+    /// From `q = C/d` in the body frame: the target centre is at `R q d` from the vehicle (the
+    /// camera's offset from the body's centre is left out: centimetres). `None` without a
+    /// position estimate or a height.
+    fn new(now_ns: Nanos, estimate: &VehicleEstimate, m: &VisualMeasurement) -> Option<Self> {
+        let vehicle = estimate.position_in_world_m?;
+        let offset = estimate.world_from_body * (m.centroid_q * m.height_m?);
+        let position_in_world_m = vehicle + offset;
+        (position_in_world_m.iter().all(|c| c.is_finite()) && offset.xy().norm() < 100.0).then_some(
+            Self {
+                time_ns: now_ns,
+                position_in_world_m,
+            },
+        )
+    }
+}
+
 fn estimated_deck_velocity(
     estimate: &VehicleEstimate,
     measurement: &VisualMeasurement,

@@ -384,3 +384,29 @@ fn without_a_position_estimate_the_hover_is_a_velocity_hold() {
     );
     assert!(stack.measurement().is_none());
 }
+
+#[test]
+fn a_lost_target_is_held_over_where_it_was_last_seen_not_where_the_vehicle_was() {
+    // Off the target by 2.5 m when it leaves the view at 0.5 s: the vehicle is still on its way
+    // when it finds the target lost, but the hold is over the target (at the deck's origin).
+    let start = Vector3::new(2.0, -1.5, -6.0);
+    let flight = fly(
+        stack(MissionMode::Land, TargetLostPolicy::Hold),
+        start,
+        8.0,
+        |t| t > 0.5,
+    );
+    let (lost_s, reference) = flight.hold_references[0];
+    assert!(
+        reference.xy().norm() < 0.02,
+        "the hold at {lost_s:.2} s is over {:?}, not over the target",
+        reference.xy()
+    );
+    assert!((reference.z - flight.final_position_m.z).abs() < 0.05);
+    // It flew there: at the end it is over the target.
+    assert!(
+        flight.final_position_m.xy().norm() < 0.05,
+        "{:?}",
+        flight.final_position_m
+    );
+}

@@ -298,3 +298,77 @@ fn a_pad_that_dips_below_the_mean_sea_level_is_still_seen_and_not_the_water() {
     let centre = |f: &RgbImage| f.get_pixel(320, 240).0;
     assert_eq!(centre(&frame), centre(&reference));
 }
+
+/// Below the height where the red square fits the view, η from the image comes from the
+/// markers' corners (each marker is a square too): on decks rolled and pitched by 10°, from
+/// 0.4 to 0.7 m, the fused η is within a degree where the attitude's is off by the tilt.
+#[test]
+#[allow(clippy::print_stderr, reason = "the test prints what it measured")]
+fn near_the_deck_the_markers_give_the_deck_normal() {
+    let model = camera();
+    let renderer = renderer(SeaSurface::Level { down_m: 0.0 });
+    let mut perception = Perception::new(
+        model,
+        CameraMount::default(),
+        PerceptionConfig {
+            deck_normal: DeckNormalSource::IMAGE,
+            markers: true,
+            ..PerceptionConfig::default()
+        },
+    );
+    let mut frame = RgbImage::new(1, 1);
+    let (mut worst_image, mut least_attitude) = (0.0f64, f64::INFINITY);
+    let mut k = 0;
+    for &(roll, pitch) in &[(10.0, 0.0), (0.0, 10.0), (10.0, 10.0), (-10.0, 10.0)] {
+        for height in [0.4, 0.55, 0.7] {
+            k += 1;
+            let i = k as f64;
+            let view = CameraView {
+                world_from_body: UnitQuaternion::from_euler_angles(
+                    0.03 * (i * 0.7).sin(),
+                    -0.04 * (i * 1.3).cos(),
+                    0.3 * i,
+                ),
+                body_position_in_world_m: Vector3::new(0.05, -0.03, -FREEBOARD_M - height),
+                deck_position_in_world_m: Vector3::new(0.0, 0.0, -FREEBOARD_M),
+                world_from_deck: deck_attitude(roll, pitch),
+                time_s: i,
+            };
+            renderer.render_rgb(&[view], k, &mut frame);
+            let attitude_eta =
+                deck_normal_in_body(&view.world_from_body, &LEVEL_DECK_NORMAL_IN_WORLD);
+            perception.reset();
+            let m = perception
+                .process(
+                    &RgbImageRef {
+                        width: 640,
+                        height: 480,
+                        pixels: frame.as_raw(),
+                    },
+                    i,
+                    &FrameContext {
+                        gyro_mean_in_body_radps: Vector3::zeros(),
+                        gyro_over_readout_in_body_radps: Vector3::zeros(),
+                        deck_normal_in_body: attitude_eta,
+                    },
+                )
+                .unwrap();
+            assert!(m.landmarks_seen < 4, "the square is whole at {height} m");
+            assert!(m.markers_seen > 0, "no marker at {height} m");
+            let truth = true_features(&view).deck_normal_in_body;
+            let image_error = m.eta_in_body.angle(&truth);
+            let attitude_error = attitude_eta.angle(&truth);
+            eprintln!(
+                "deck roll {roll:+}°, pitch {pitch:+}°, {height} m up, {} markers: η from the \
+                 image off by {:.2}°, the attitude's by {:.2}°",
+                m.markers_seen,
+                image_error.to_degrees(),
+                attitude_error.to_degrees()
+            );
+            worst_image = worst_image.max(image_error);
+            least_attitude = least_attitude.min(attitude_error);
+        }
+    }
+    assert!(least_attitude > 9f64.to_radians(), "{least_attitude}");
+    assert!(worst_image < 1f64.to_radians(), "{worst_image}");
+}

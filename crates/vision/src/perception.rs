@@ -73,8 +73,9 @@ pub enum DeckNormalSource {
     /// As given in the [`FrameContext`]: the attitude turning the deck's normal in world axes
     /// into body axes (`Rᵀe3`, the paper's level platform).
     Attitude,
-    /// The attitude's η fused with the normal measured from the square's four corners
-    /// ([`deck_normal_from_square`]), each weighted by its inverse variance: the image's from
+    /// The attitude's η fused with the normal measured from the square's four corners and from
+    /// each marker's ([`deck_normal_from_square`]; the markers' keep it measured below the
+    /// height where the square fits the view), each weighted by its inverse variance: the image's from
     /// its sensitivity to `corner_noise_px`, the attitude's from `deck_tilt_sigma_rad`, how far
     /// the deck is expected to tilt from level. Far away the square's foreshortening says little
     /// and the attitude wins; near the deck the image does.
@@ -109,6 +110,25 @@ impl DeckNormalSource {
 /// [`SquarePlane::squareness_error`]) is a bad detection, not a tilted deck: its normal is not
 /// used.
 const MAX_SQUARENESS_ERROR: f64 = 0.1;
+
+/// The planes measured from several squares on the deck (the red square, the markers) as one:
+/// their normals weighted by their inverse variances. Planes whose shape is too far from a
+/// square are left out; the result's `squareness_error` is the worst of those kept.
+fn combined_planes(planes: impl Iterator<Item = SquarePlane>) -> Option<SquarePlane> {
+    let (mut sum, mut weight_sum, mut worst) = (Vector3::zeros(), 0.0, 0.0f64);
+    for plane in planes.filter(|p| p.squareness_error <= MAX_SQUARENESS_ERROR) {
+        let weight = 1.0 / (plane.sigma_rad_per_px * plane.sigma_rad_per_px).max(1e-12);
+        sum += plane.normal_in_body * weight;
+        weight_sum += weight;
+        worst = worst.max(plane.squareness_error);
+    }
+    (weight_sum > 0.0).then_some(())?;
+    Some(SquarePlane {
+        normal_in_body: sum.try_normalize(1e-12)?,
+        sigma_rad_per_px: 1.0 / weight_sum.sqrt(),
+        squareness_error: worst,
+    })
+}
 
 /// η from the attitude's `attitude_eta` and the image's `plane`, as `source` says; the image's
 /// plane when it took part.
@@ -661,9 +681,20 @@ impl Perception {
             }
         };
         let square_px = corners_px.map(|c| c.and_then(|c| at_frame_time(&c)));
+        // The image's plane from the square and from every marker (each a square too), fused.
         let image_plane = match config.deck_normal {
             DeckNormalSource::Attitude => None,
-            DeckNormalSource::Image { .. } => deck_normal_from_square(camera, mount, &square_px),
+            DeckNormalSource::Image { .. } => {
+                let from_markers = markers_found.iter().filter_map(|found| {
+                    let corners = found.corners_px.map(|c| at_frame_time(&c));
+                    deck_normal_from_square(camera, mount, &corners)
+                });
+                combined_planes(
+                    deck_normal_from_square(camera, mount, &square_px)
+                        .into_iter()
+                        .chain(from_markers),
+                )
+            }
         };
         let (eta, image_plane) = fused_deck_normal(config.deck_normal, &attitude_eta, image_plane);
         landmarks.clear();

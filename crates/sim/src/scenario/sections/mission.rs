@@ -7,7 +7,7 @@
 //! detect_frames = 5          # frames with the target before the landing starts or resumes
 //! sinusoid_amplitude_m = [1.0, 0.0]  # north, east (track-sinusoid)
 //! sinusoid_period_s = 8.0
-//! target_lost = "hold"       # hold | climb | abort
+//! target_lost = "hold"       # hold | climb (over the target's last estimated place) | abort
 //! hold_frame = "deck"        # deck: hold (and climb) moving with the deck's last estimated
 //!                            # velocity; world: a fixed position, as a GPS hold
 //! target_lost_after_s = 1.0
