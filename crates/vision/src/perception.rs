@@ -609,14 +609,36 @@ impl Perception {
             },
             ..config.marker_detection
         };
+        // Near the deck, where the last frame's markers say the square does not fit the view,
+        // the markers come first and the square is looked for only if they find none: its
+        // partial corners would give neither q nor the plane there.
+        let markers_first = config.markers
+            && !markers_found.is_empty()
+            && !square_expected_whole(markers_found, markers, config.square_side_m, width, height);
         let (square, ()) = rayon::join(
             || {
-                let square = detect_red_square_through(
-                    frame,
-                    &config.landmarks,
-                    landmark_scratch,
-                    lens_camera.map(|c| c as &dyn LensMap),
-                );
+                let lens = lens_camera.map(|c| c as &dyn LensMap);
+                if markers_first {
+                    detect_markers(
+                        frame,
+                        markers,
+                        &marker_detection,
+                        lens,
+                        marker_scratch,
+                        markers_found,
+                    );
+                    if !markers_found.is_empty() {
+                        return Ok(None);
+                    }
+                    return detect_red_square_through(
+                        frame,
+                        &config.landmarks,
+                        landmark_scratch,
+                        lens,
+                    );
+                }
+                let square =
+                    detect_red_square_through(frame, &config.landmarks, landmark_scratch, lens);
                 // The markers where the square's four corners are not all seen, on this side of
                 // the fork (the other, the grey image and its pyramid, takes longer).
                 markers_found.clear();
@@ -629,7 +651,7 @@ impl Perception {
                         frame,
                         markers,
                         &marker_detection,
-                        lens_camera.map(|c| c as &dyn LensMap),
+                        lens,
                         marker_scratch,
                         markers_found,
                     );
@@ -957,6 +979,51 @@ fn predict_track(
     }
 }
 
+/// Whether the red square (side `square_side_m`, centred on the target) lies whole inside the
+/// `width` × `height` frame, by [`SQUARE_WHOLE_MARGIN_PX`], where an affine map from the deck
+/// plane to the pixels fitted to the `found` markers' corners puts it. Perspective and the lens
+/// bend the map over the square's extent; a wrong answer costs time only (the other detector
+/// runs second), never a measurement. `true` when the fit cannot be made.
+fn square_expected_whole(
+    found: &[DetectedMarker],
+    markers: &[FiducialMarker],
+    square_side_m: f64,
+    width: usize,
+    height: usize,
+) -> bool {
+    // Normal equations of pixel = A·xy + b, both pixel axes at once.
+    let mut normal = nalgebra::Matrix3::<f64>::zeros();
+    let mut right = nalgebra::Matrix3x2::<f64>::zeros();
+    for marker in found {
+        let Some(layout) = markers.get(marker.index) else {
+            continue;
+        };
+        for (pixel, corner) in marker.corners_px.iter().zip(layout.corners_in_deck_m()) {
+            let x = Vector3::new(corner.x, corner.y, 1.0);
+            normal += x * x.transpose();
+            right += x * nalgebra::RowVector2::new(pixel.x, pixel.y);
+        }
+    }
+    let Some(inverse) = normal.try_inverse() else {
+        return true;
+    };
+    let map = inverse * right;
+    let h = 0.5 * square_side_m;
+    let (u_max, v_max) = (
+        width as f64 - 1.0 - SQUARE_WHOLE_MARGIN_PX,
+        height as f64 - 1.0 - SQUARE_WHOLE_MARGIN_PX,
+    );
+    [(h, h), (-h, h), (-h, -h), (h, -h)].iter().all(|&(x, y)| {
+        let pixel = nalgebra::RowVector3::new(x, y, 1.0) * map;
+        (SQUARE_WHOLE_MARGIN_PX..=u_max).contains(&pixel[0])
+            && (SQUARE_WHOLE_MARGIN_PX..=v_max).contains(&pixel[1])
+    })
+}
+
+/// How far inside the frame's edge the square's predicted corners must be for it to be
+/// looked for first (px): the side fits need a few pixels beyond each corner.
+const SQUARE_WHOLE_MARGIN_PX: f64 = 4.0;
+
 /// Markers whose sides were at least this many times `min_side_px` in the last frame are
 /// searched at half resolution in this one (still at least twice the smallest side there).
 const HALF_RESOLUTION_MARKER_SIDES: f64 = 4.0;
@@ -1112,5 +1179,75 @@ mod tests {
             predict_track(&camera, &mount, &grid, &pixel, &omega, Some(&w), &eta, 0.0),
             pixel
         );
+    }
+
+    /// The affine map from the markers' corners predicts the square whole exactly where its
+    /// corners fall inside the frame, for a camera looking straight down through a pinhole (where
+    /// the deck-to-pixel map is affine), over heights from 0.3 to 2 m and offsets of the target.
+    #[test]
+    fn the_markers_predict_whether_the_square_is_whole() {
+        let layout = TargetLayout::paper_default();
+        let (width, height, focal_px) = (640usize, 480usize, 320.0);
+        let (mut predicted_whole, mut predicted_cut) = (0, 0);
+        for height_step in 0..18 {
+            let d = 0.3 + 0.1 * f64::from(height_step);
+            for (north_m, east_m) in [(0.0, 0.0), (0.3, -0.2), (-0.1, 0.6)] {
+                // Deck x (the bow) is image up, deck y (starboard) image right.
+                let pixel = |p: &Vector3<f64>| {
+                    Point2::new(
+                        319.5 + focal_px * (p.y - east_m) / d,
+                        239.5 - focal_px * (p.x - north_m) / d,
+                    )
+                };
+                let inside = |p: &Point2<f64>| {
+                    (0.0..width as f64).contains(&p.x) && (0.0..height as f64).contains(&p.y)
+                };
+                let found: Vec<DetectedMarker> = layout
+                    .markers
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(index, marker)| {
+                        let corners_px = marker.corners_in_deck_m().map(|c| pixel(&c));
+                        corners_px.iter().all(inside).then_some(DetectedMarker {
+                            index,
+                            id: marker.id,
+                            corners_px,
+                            bit_errors: 0,
+                        })
+                    })
+                    .collect();
+                if found.is_empty() {
+                    continue;
+                }
+                let square = layout.landmarks_in_deck_m().map(|c| pixel(&c));
+                let margin = |p: &Point2<f64>| {
+                    p.x.min(p.y)
+                        .min(width as f64 - 1.0 - p.x)
+                        .min(height as f64 - 1.0 - p.y)
+                };
+                let least = square.iter().map(margin).fold(f64::INFINITY, f64::min);
+                let predicted = square_expected_whole(
+                    &found,
+                    &layout.markers,
+                    layout.square_side_m,
+                    width,
+                    height,
+                );
+                assert_eq!(
+                    predicted,
+                    least >= SQUARE_WHOLE_MARGIN_PX,
+                    "at {d:.1} m, offset ({north_m}, {east_m}): least margin {least:.2} px"
+                );
+                if predicted {
+                    predicted_whole += 1;
+                } else {
+                    predicted_cut += 1;
+                }
+            }
+        }
+        // Both answers occur over the range.
+        assert!(predicted_whole > 5 && predicted_cut > 5);
+        // No markers, no fit: the square is looked for first.
+        assert!(square_expected_whole(&[], &layout.markers, 1.0, width, height));
     }
 }
