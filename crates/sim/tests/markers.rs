@@ -13,8 +13,8 @@ use deckland_vision::camera::CameraMount;
 use deckland_vision::centroid::{centroid_feature, centroid_from_landmarks};
 use deckland_vision::image::RgbImageRef;
 use deckland_vision::landmarks::{
-    DetectedMarker, LandmarkConfig, LandmarkScratch, LensMap, MarkerConfig, MarkerScratch,
-    detect_markers, detect_red_square_through,
+    DetectedMarker, DetectedSquare, LandmarkConfig, LandmarkScratch, LensMap, MarkerConfig,
+    MarkerScratch, detect_markers, detect_red_square_through,
 };
 use deckland_vision::target::{FiducialMarker, TargetLayout};
 use image::RgbImage;
@@ -52,6 +52,24 @@ fn render(v: &CameraView) -> RgbImage {
     let mut frame = RgbImage::new(0, 0);
     renderer.render_rgb(&[*v], 0, &mut frame);
     frame
+}
+
+/// The red square in `frame`, through the test camera's lens.
+fn square_in(frame: &RgbImage) -> DetectedSquare {
+    let model = camera();
+    let image = RgbImageRef {
+        width: frame.width() as usize,
+        height: frame.height() as usize,
+        pixels: frame.as_raw(),
+    };
+    detect_red_square_through(
+        &image,
+        &LandmarkConfig::default(),
+        &mut LandmarkScratch::default(),
+        Some(&model as &dyn LensMap),
+    )
+    .unwrap()
+    .unwrap()
 }
 
 fn markers_in(frame: &RgbImage, markers: &[FiducialMarker]) -> Vec<DetectedMarker> {
@@ -180,19 +198,7 @@ fn q_from_the_markers_continues_q_from_the_square() {
     for height_m in [1.3, 1.6, 2.0, 2.5] {
         let v = view(height_m, 6.0, (0.03, 0.02));
         let frame = render(&v);
-        let image = RgbImageRef {
-            width: frame.width() as usize,
-            height: frame.height() as usize,
-            pixels: frame.as_raw(),
-        };
-        let square = detect_red_square_through(
-            &image,
-            &LandmarkConfig::default(),
-            &mut LandmarkScratch::default(),
-            Some(&model as &dyn LensMap),
-        )
-        .unwrap()
-        .unwrap();
+        let square = square_in(&frame);
         assert_eq!(
             square.corners_seen(),
             4,
@@ -245,19 +251,7 @@ fn the_square_is_whole_from_far_where_its_red_band_is_a_few_pixels_wide() {
         for (tilt_deg, offset_m) in [(0.0, (0.0, 0.0)), (4.0, (0.1, -0.05)), (9.0, (-0.2, 0.1))] {
             let v = view(height_m, tilt_deg, offset_m);
             let frame = render(&v);
-            let image = RgbImageRef {
-                width: frame.width() as usize,
-                height: frame.height() as usize,
-                pixels: frame.as_raw(),
-            };
-            let square = detect_red_square_through(
-                &image,
-                &LandmarkConfig::default(),
-                &mut LandmarkScratch::default(),
-                Some(&model as &dyn LensMap),
-            )
-            .unwrap()
-            .unwrap();
+            let square = square_in(&frame);
             if square.corners_seen() < 4 {
                 missed.push((height_m, tilt_deg, square.corners_seen()));
                 continue;

@@ -618,43 +618,33 @@ impl Perception {
         let (square, ()) = rayon::join(
             || {
                 let lens = lens_camera.map(|c| c as &dyn LensMap);
-                if markers_first {
+                let mut find_markers = |found: &mut Vec<DetectedMarker>| {
                     detect_markers(
                         frame,
                         markers,
                         &marker_detection,
                         lens,
                         marker_scratch,
-                        markers_found,
+                        found,
                     );
-                    if !markers_found.is_empty() {
-                        return Ok(None);
-                    }
-                    return detect_red_square_through(
-                        frame,
-                        &config.landmarks,
-                        landmark_scratch,
-                        lens,
-                    );
+                    !found.is_empty()
+                };
+                if markers_first && find_markers(markers_found) {
+                    return Ok(None);
                 }
                 let square =
                     detect_red_square_through(frame, &config.landmarks, landmark_scratch, lens);
-                // The markers where the square's four corners are not all seen, on this side of
-                // the fork (the other, the grey image and its pyramid, takes longer).
-                markers_found.clear();
-                let corners_seen = match &square {
-                    Ok(Some(square)) => square.corners_px.iter().flatten().count(),
-                    _ => 0,
-                };
-                if config.markers && corners_seen < 4 {
-                    detect_markers(
-                        frame,
-                        markers,
-                        &marker_detection,
-                        lens,
-                        marker_scratch,
-                        markers_found,
-                    );
+                // Otherwise the markers where the square's four corners are not all seen, on
+                // this side of the fork (the other, the grey image and its pyramid, takes longer).
+                if !markers_first {
+                    markers_found.clear();
+                    let corners_seen = match &square {
+                        Ok(Some(square)) => square.corners_px.iter().flatten().count(),
+                        _ => 0,
+                    };
+                    if config.markers && corners_seen < 4 {
+                        find_markers(markers_found);
+                    }
                 }
                 square
             },
@@ -1248,6 +1238,12 @@ mod tests {
         // Both answers occur over the range.
         assert!(predicted_whole > 5 && predicted_cut > 5);
         // No markers, no fit: the square is looked for first.
-        assert!(square_expected_whole(&[], &layout.markers, 1.0, width, height));
+        assert!(square_expected_whole(
+            &[],
+            &layout.markers,
+            1.0,
+            width,
+            height
+        ));
     }
 }
