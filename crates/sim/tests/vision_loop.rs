@@ -183,7 +183,7 @@ fn without_the_target_in_view_the_vehicle_hovers_and_never_lands() {
 }
 
 /// A deck that speeds away faster than the landing follows, so that the target leaves the view
-/// for good; the hold keeps a world position.
+/// for good; the hold keeps a world position (the target's last estimated place).
 fn runaway(policy: &str) -> RunResult {
     run(&scenario(
         "paper-centroid",
@@ -215,12 +215,29 @@ fn losing_the_target_aborts_or_holds_as_the_scenario_says() {
             .position(|r| r.phase == "target-lost")
             .unwrap()
     };
-    // Holding: two seconds after the loss it is where it was lost.
+    // Holding: it goes to where the target was last seen (the deck was running north out of
+    // the view, ahead of the vehicle), not where the vehicle lost it, and stays there.
     let k = first_lost(&held);
-    let (at_loss, later) = (&held.records[k], &held.records[k + 300]);
+    let (at_loss, settled, later) = (
+        &held.records[k],
+        &held.records[k + 300],
+        &held.records[k + 600],
+    );
     assert_eq!(later.phase, "target-lost");
-    let moved = ((later.north_m - at_loss.north_m).powi(2)
-        + (later.down_m - at_loss.down_m).powi(2))
+    // The deck's place half a second before the loss (target_lost_after_s), when q was last
+    // measured.
+    let last_seen = &held.records[k - 75];
+    assert!(
+        (settled.north_m - last_seen.deck_north_m).abs() < 0.5
+            && settled.north_m > at_loss.north_m + 0.5,
+        "held at {} m north: lost at {} m, the deck last seen at {} m",
+        settled.north_m,
+        at_loss.north_m,
+        last_seen.deck_north_m
+    );
+    let moved = ((later.north_m - settled.north_m).powi(2)
+        + (later.east_m - settled.east_m).powi(2)
+        + (later.down_m - settled.down_m).powi(2))
     .sqrt();
     assert!(moved < 0.3, "moved {moved} m while holding");
 
@@ -268,11 +285,13 @@ fn a_hold_that_moves_with_the_deck_finds_a_ship_under_way_again_and_lands() {
 }
 
 #[test]
-fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
+fn the_flow_gate_keeps_a_flow_that_lost_its_points_from_the_law() {
     // The deck steps to 4 m/s: it leaves the view, comes back at the edge while the vehicle
     // brakes hard and pitches, and leaves again. Tracks started where the points were (no
-    // prediction) lose their points in the pitching, and the flow is off by several 1/s;
-    // taken as W, the law's commands flip the vehicle into the water.
+    // prediction) lose their points in the pitching, and the flow is off by several 1/s.
+    // Taken as W, it reached the law and (when the hold kept the place of the loss) flipped
+    // the vehicle into the water; the hold over the target's last place now catches the
+    // vehicle before that, so the W the law receives is what is checked.
     let runaway = |gate: bool, predict: bool| {
         run(&scenario(
             "paper-centroid",
@@ -287,13 +306,36 @@ fn the_flow_gate_keeps_a_deck_that_leaves_the_view_from_flipping_the_vehicle() {
         ))
         .unwrap()
     };
+    // The worst error of the W the law flew on while landing (1/s).
+    let law_w_error = |result: &RunResult| {
+        result
+            .records
+            .iter()
+            .filter(|r| r.phase == "land")
+            .map(|r| {
+                ((r.w_x_per_s - r.true_w_x_per_s).powi(2)
+                    + (r.w_y_per_s - r.true_w_y_per_s).powi(2)
+                    + (r.w_z_per_s - r.true_w_z_per_s).powi(2))
+                .sqrt()
+            })
+            .filter(|e| e.is_finite())
+            .fold(0.0, f64::max)
+    };
     let ungated = runaway(false, false);
-    // Into the water beside the deck, which has gone on.
-    assert_eq!(ungated.outcome, LandingOutcome::OffDeck);
     assert_eq!(ungated.events.flow_rejected_count, 0);
+    let ungated_error = law_w_error(&ungated);
+    assert!(
+        ungated_error > 2.0,
+        "ungated, the law's W off by {ungated_error} 1/s"
+    );
     let gated = runaway(true, false);
     assert_eq!(gated.outcome, LandingOutcome::Timeout);
     assert!(gated.events.flow_rejected_count > 0);
+    let gated_error = law_w_error(&gated);
+    assert!(
+        gated_error < 1.0,
+        "gated, the law's W off by {gated_error} 1/s"
+    );
     assert!(gated.events.reacquired_count >= 1);
     assert!(
         gated.min_height_before_touchdown_m > 4.0,
