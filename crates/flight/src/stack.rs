@@ -611,6 +611,20 @@ fn hold(
 /// The deck's horizontal velocity (world NED) from the autopilot's velocity and the measured
 /// flow: `V_T = V − R W d`. `None` without a velocity estimate or a height, or when the estimate
 /// is not finite or implausible (over 30 m/s, faster than any ship).
+fn estimated_deck_velocity(
+    estimate: &VehicleEstimate,
+    measurement: &VisualMeasurement,
+) -> Option<Vector3<f64>> {
+    let height = measurement.height_m?;
+    let vehicle_velocity = estimate.velocity_in_world_mps?;
+    let flow_in_world = estimate
+        .world_from_body
+        .transform_vector(&measurement.flow_w_per_s);
+    let mut velocity = vehicle_velocity - flow_in_world * height;
+    velocity.z = 0.0;
+    (velocity.iter().all(|c| c.is_finite()) && velocity.norm() <= 30.0).then_some(velocity)
+}
+
 /// The target centre's estimated place at an instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct TargetSeen {
@@ -634,18 +648,4 @@ impl TargetSeen {
             },
         )
     }
-}
-
-fn estimated_deck_velocity(
-    estimate: &VehicleEstimate,
-    measurement: &VisualMeasurement,
-) -> Option<Vector3<f64>> {
-    let height = measurement.height_m?;
-    let vehicle_velocity = estimate.velocity_in_world_mps?;
-    let flow_in_world = estimate
-        .world_from_body
-        .transform_vector(&measurement.flow_w_per_s);
-    let mut velocity = vehicle_velocity - flow_in_world * height;
-    velocity.z = 0.0;
-    (velocity.iter().all(|c| c.is_finite()) && velocity.norm() <= 30.0).then_some(velocity)
 }
