@@ -53,7 +53,9 @@ pub use sensors::gps::GpsSpec;
 pub use sensors::imu::{Imu, ImuSpec, Vibration};
 pub use sensors::latency::MeasurementTiming;
 pub use sensors::{FrameRecord, PipelineTimes, RecordedFrame};
-pub use simulation::{RecordedImu, Simulation, flight_config, run, scenario_convergence};
+pub use simulation::{
+    ControlTickInputs, RecordedImu, Simulation, flight_config, run, scenario_convergence,
+};
 pub use summary::{
     ErrorStats, EstimatorErrors, FeatureErrors, RunSummary, TheoremCheck, VisionSummary,
     summary_cells,

@@ -170,6 +170,22 @@ pub struct Simulation {
     external_command: Option<Command>,
 }
 
+/// What a control tick gives an outside pilot ([`Simulation::step_with`]): the inputs the
+/// in-process stack's law used at this tick and what the stack decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlTickInputs {
+    /// The tick's time (ns).
+    pub time_ns: u64,
+    /// What the autopilot reports of the vehicle (the stack's estimate).
+    pub estimate: deckland_flight::VehicleEstimate,
+    /// The features the stack carried to this tick (body FRD), if it has any.
+    pub measurement: Option<deckland_ibvs::VisualMeasurement>,
+    /// The stack's phase after this tick.
+    pub phase: Phase,
+    /// The stack's own command at this tick (not flown).
+    pub stack_command: Command,
+}
+
 impl Simulation {
     /// A simulation of `scenario` at its start.
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
@@ -424,6 +440,17 @@ impl Simulation {
     /// Advances one physics step (see the module documentation); returns false once the run
     /// has ended (and then does nothing).
     pub fn step(&mut self) -> bool {
+        self.step_with(&mut |_| None)
+    }
+
+    /// As [`Simulation::step`], calling `pilot` at a control tick after the in-process stack has
+    /// measured and decided: the command it returns is flown at this very tick (externally flown
+    /// simulations only; `None` keeps the last command). Inside a tick, not from the next one,
+    /// so an outside law on the stack's inputs flies exactly as the stack's own law would.
+    pub fn step_with(
+        &mut self,
+        pilot: &mut dyn FnMut(&ControlTickInputs) -> Option<Command>,
+    ) -> bool {
         if self.outcome.is_some() {
             return false;
         }
@@ -503,7 +530,7 @@ impl Simulation {
             );
             return false;
         }
-        if self.schedule.poll(time_ns) && self.control_tick(time_ns) {
+        if self.schedule.poll(time_ns) && self.control_tick(time_ns, pilot) {
             return false;
         }
         if self.tick == self.last_tick {
@@ -551,7 +578,11 @@ impl Simulation {
     }
 
     /// The outer-loop tick at `time_ns`; true when it ended the run.
-    fn control_tick(&mut self, time_ns: u64) -> bool {
+    fn control_tick(
+        &mut self,
+        time_ns: u64,
+        pilot: &mut dyn FnMut(&ControlTickInputs) -> Option<Command>,
+    ) -> bool {
         let truth = self.world.truth(time_ns);
         let height = truth.height_m();
         if self.stack.phase().is_landing() && self.cut_ns.is_none() {
@@ -576,6 +607,19 @@ impl Simulation {
         }
         let estimate = self.world.estimate();
         let stack_command = self.stack.tick(time_ns, &estimate);
+        if self.external_command.is_some() {
+            let inputs = ControlTickInputs {
+                time_ns,
+                estimate,
+                measurement: self.stack.measurement().copied(),
+                phase: self.stack.phase(),
+                stack_command,
+            };
+            if let Some(command) = pilot(&inputs) {
+                // Externally flown: the command is always accepted.
+                let _ = self.set_external_command(command);
+            }
+        }
         let command = self.external_command.unwrap_or(stack_command);
         let shown = self
             .stack

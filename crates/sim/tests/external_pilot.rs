@@ -107,3 +107,72 @@ fn a_simulation_flown_by_its_stack_refuses_outside_commands() {
         .unwrap_err();
     assert!(matches!(error, SimError::NotExternallyFlown), "{error}");
 }
+
+/// The paper's law flown from outside on each tick's inputs, cutting where the stack cuts:
+/// what a Python re-implementation does.
+fn outside_paper_law(
+    law: &deckland_ibvs::LandingController,
+    cut_height_m: f64,
+) -> impl FnMut(&deckland_sim::ControlTickInputs) -> Option<Command> {
+    move |inputs| {
+        let m = inputs.measurement?;
+        if inputs.phase != deckland_flight::Phase::Land {
+            return None;
+        }
+        if m.height_m.is_some_and(|d| d <= cut_height_m) {
+            return Some(Command::CutMotors);
+        }
+        let in_body = law.acceleration_command_in_body(&m);
+        Some(Command::AccelerationInWorld {
+            acceleration_in_world_mps2: inputs.estimate.world_from_body * in_body,
+        })
+    }
+}
+
+#[test]
+fn an_outside_pilot_on_the_ticks_inputs_flies_the_stacks_landing_exactly() {
+    let scenario = scenario("paper-oscillating");
+    let law = deckland_ibvs::LandingController::new(scenario.gains).unwrap();
+    let own = Simulation::new(&scenario).unwrap().run();
+    let mut outside = Simulation::externally_flown(&scenario).unwrap();
+    let mut pilot = outside_paper_law(&law, scenario.d_cut_m);
+    let mut ticks = 0;
+    let mut counting = |inputs: &deckland_sim::ControlTickInputs| {
+        ticks += 1;
+        pilot(inputs)
+    };
+    while outside.step_with(&mut counting) {}
+    let outside = outside.into_result();
+    assert_eq!(outside.outcome, own.outcome);
+    assert_eq!(outside.outcome, LandingOutcome::Landed);
+    assert_eq!(outside.records.len(), own.records.len());
+    assert_eq!(ticks, own.records.len() - 1, "one call per control tick");
+    // The same arithmetic in the same order: the same trajectory to the last bit.
+    for (a, b) in outside.records.iter().zip(&own.records) {
+        assert_eq!(a.time_s, b.time_s);
+        assert_eq!(
+            [a.north_m, a.east_m, a.down_m],
+            [b.north_m, b.east_m, b.down_m],
+            "at {} s",
+            a.time_s
+        );
+    }
+    assert_eq!(outside.touchdown, own.touchdown);
+}
+
+#[test]
+fn a_pilot_that_returns_nothing_keeps_the_last_command() {
+    let mut simulation = Simulation::externally_flown(&scenario("paper-oscillating")).unwrap();
+    let start = simulation.truth().body.position_in_world_m;
+    let end_ns = 3_000_000_000;
+    let mut calls = 0;
+    while simulation.time_ns() < end_ns
+        && simulation.step_with(&mut |_| {
+            calls += 1;
+            None
+        })
+    {}
+    assert!(calls > 100, "{calls} control ticks in 3 s");
+    let drift = (simulation.truth().body.position_in_world_m - start).norm();
+    assert!(drift < 0.05, "drifted {drift} m from the start");
+}
