@@ -7,7 +7,6 @@
 //! of what was done, marked incomplete in `stats.json`; `--resume` runs what is missing.
 
 use std::num::NonZeroUsize;
-use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -19,7 +18,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use deckland_sim::RunSummary;
-use deckland_sim::campaign::{Campaign, CampaignTable, Distribution, RunCells, campaign_stats};
+use deckland_sim::campaign::{
+    Campaign, CampaignMeta, CampaignTable, RunCells, RunStop, campaign_stats,
+};
 
 use crate::input_error;
 use crate::output::write_file;
@@ -242,72 +243,6 @@ fn resolve_shard(args: &RunArgs) -> anyhow::Result<Option<(Shard, &'static str)>
     Ok(None)
 }
 
-/// What `stats.json` says of the campaign besides its statistics: enough to check shards and
-/// resumed campaigns against each other and to merge them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct CampaignMeta {
-    campaign: String,
-    description: String,
-    scenario: String,
-    seed: u64,
-    fingerprint: String,
-    runs_planned: usize,
-    shard: Option<String>,
-    complete: bool,
-    inputs: Vec<InputMeta>,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct InputMeta {
-    key: String,
-    distribution: String,
-}
-
-impl CampaignMeta {
-    fn new(campaign: &Campaign, shard: Option<Shard>) -> Self {
-        Self {
-            campaign: campaign.name.clone(),
-            description: campaign.description.clone(),
-            scenario: campaign.scenario_label.clone(),
-            seed: campaign.seed,
-            fingerprint: campaign.fingerprint(),
-            runs_planned: campaign.runs,
-            shard: shard.map(Shard::label),
-            complete: false,
-            inputs: campaign
-                .inputs
-                .iter()
-                .map(|i| InputMeta {
-                    key: i.key.clone(),
-                    distribution: i.text.clone(),
-                })
-                .collect(),
-        }
-    }
-
-    fn leading_columns(&self) -> Vec<String> {
-        deckland_sim::campaign::leading_columns(self.inputs.iter().map(|i| i.key.as_str()))
-    }
-
-    fn choice_keys(&self) -> Vec<&str> {
-        self.inputs
-            .iter()
-            .filter(|i| Distribution::parse(&i.distribution).is_ok_and(|d| d.is_choice()))
-            .map(|i| i.key.as_str())
-            .collect()
-    }
-}
-
-/// `stats.json`: the metadata, then the statistics of `table`.
-fn stats_json(meta: &CampaignMeta, table: &CampaignTable) -> anyhow::Result<String> {
-    let mut value = serde_json::to_value(meta).context("serialising the campaign")?;
-    let stats = campaign_stats(table, &meta.choice_keys());
-    if let (Some(object), serde_json::Value::Object(stats)) = (value.as_object_mut(), stats) {
-        object.extend(stats);
-    }
-    Ok(serde_json::to_string_pretty(&value).context("serialising the statistics")? + "\n")
-}
-
 /// Writes runs.csv, stats.json and report.html of `runs` into `dir` (stats.json last: its
 /// `complete` says whether the campaign is done).
 fn write_campaign_files(
@@ -315,10 +250,8 @@ fn write_campaign_files(
     meta: &CampaignMeta,
     runs: Vec<RunCells>,
 ) -> anyhow::Result<CampaignTable> {
-    let table = CampaignTable::new(&meta.leading_columns(), runs);
-    let csv = table.to_csv().context("writing the runs table")?;
+    let (table, csv, stats) = meta.files(runs).map_err(|e| anyhow!(e))?;
     write_file(&dir.join("runs.csv"), &csv)?;
-    let stats = stats_json(meta, &table)?;
     let report = crate::campaign_report::report_html(meta_view(meta), &table, &stats)?;
     write_file(&dir.join("report.html"), report.as_bytes())?;
     write_file(&dir.join("stats.json"), stats.as_bytes())?;
@@ -400,7 +333,7 @@ fn run_runs(args: &RunArgs) -> anyhow::Result<bool> {
         Path::new("out").join(name)
     });
     let jobs = crate::check_thread_count(args.jobs.map(NonZeroUsize::get), "--jobs")?;
-    let mut meta = CampaignMeta::new(&campaign, shard.map(|(s, _)| s));
+    let mut meta = CampaignMeta::new(&campaign, shard.map(|(s, _)| s.label()));
 
     // What is already done (--resume).
     let mut done: Vec<RunCells> = Vec::new();
@@ -538,39 +471,21 @@ fn run_runs(args: &RunArgs) -> anyhow::Result<bool> {
     Ok(true)
 }
 
-/// One run: its scenario built and run. An invalid scenario, a simulation error or a panic is
-/// the run's error message; only an interrupt stops the campaign.
+/// One run: its scenario built and run (see `Campaign::run_summary`); only an interrupt stops
+/// the campaign.
 fn one_run(
     campaign: &Campaign,
     draw: &deckland_sim::campaign::RunDraw,
 ) -> anyhow::Result<Result<RunSummary, String>> {
-    let attempt = std::panic::catch_unwind(AssertUnwindSafe(|| {
-        let scenario = match campaign.scenario(draw) {
-            Ok(s) => s,
-            Err(e) => return Ok(Err(format!("invalid scenario: {e}"))),
-        };
-        let started = Instant::now();
-        match crate::land::run_interruptibly(&scenario) {
-            Ok(result) => Ok(Ok(RunSummary::new(
-                &scenario,
-                &result,
-                started.elapsed().as_secs_f64(),
-            ))),
-            Err(e) if e.is::<crate::interrupt::Interrupted>() => Err(e),
-            Err(e) => Ok(Err(format!("{e:#}"))),
-        }
-    }));
-    match attempt {
-        Ok(result) => result,
-        Err(panic) => {
-            let message = panic
-                .downcast_ref::<&str>()
-                .map(|s| (*s).to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".to_string());
-            Ok(Err(format!("the simulation panicked: {message}")))
-        }
-    }
+    campaign.run_summary(draw, |scenario| {
+        crate::land::run_interruptibly(scenario).map_err(|e| {
+            if e.is::<crate::interrupt::Interrupted>() {
+                RunStop::Campaign(e)
+            } else {
+                RunStop::Failed(format!("{e:#}"))
+            }
+        })
+    })
 }
 
 fn print_stats(

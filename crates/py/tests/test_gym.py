@@ -98,3 +98,35 @@ def test_bad_actions_are_value_errors():
         env.step(np.array([np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match="observation"):
         DeckLandingEnv(observation="pixels")
+
+
+def test_a_campaign_randomises_each_reset_and_the_seed_reproduces_it():
+    def first_observations(env, seed):
+        obs, info = env.reset(seed=seed)
+        start = env.unwrapped._sim.state()["position_m"]
+        return info["campaign_run"], start, obs
+
+    env = DeckLandingEnv(campaign="paper-robustness", overrides=SHORT)
+    runs = set()
+    for seed in range(6):
+        run, start, obs = first_observations(env, seed)
+        again = first_observations(env, seed)
+        assert again[0] == run
+        np.testing.assert_array_equal(again[1], start)
+        np.testing.assert_array_equal(again[2], obs)
+        # The run's own scenario starts where the episode started.
+        scenario = deckland.Campaign("paper-robustness").scenario(run).with_overrides(SHORT)
+        np.testing.assert_array_equal(deckland.Simulation(scenario).state()["position_m"], start)
+        runs.add(run)
+    assert len(runs) >= 4, f"six seeds drew runs {runs}"
+    # A Campaign object works too, also in a fresh worker process (it pickles).
+    campaign = deckland.Campaign("paper-robustness", runs=50)
+    make = lambda: gymnasium.make("deckland:deckland/DeckLanding-v0", campaign=campaign,  # noqa: E731
+                                  overrides=SHORT)
+    envs = gymnasium.vector.AsyncVectorEnv([make, make], context="spawn")
+    obs, info = envs.reset(seed=[11, 11])
+    np.testing.assert_array_equal(obs[0], obs[1])
+    assert info["campaign_run"][0] == info["campaign_run"][1] < 50
+    envs.close()
+    with pytest.raises(ValueError, match="not both"):
+        DeckLandingEnv(scenario="paper-vision", campaign="paper-robustness")

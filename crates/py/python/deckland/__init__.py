@@ -4,6 +4,10 @@
     >>> run = deckland.land(deckland.Scenario.builtin("paper-vision"))
     >>> run.summary["landed"], run.trajectory["height_m"][-1]
 
+`deckland.control.PaperLaw` is the paper's law as a Python controller for an externally flown
+`Simulation` (`run_until(t_s, controller)`); `deckland.campaign.run` runs a campaign here or on
+a Ray cluster into the files `deckland campaign` writes.
+
 With Gymnasium installed, importing deckland registers `deckland/DeckLanding-v0`
 (`deckland.gym.DeckLandingEnv`).
 
@@ -16,10 +20,10 @@ from typing import Any, Dict, NamedTuple
 
 import numpy as np
 
-from ._deckland import Scenario, Simulation, __version__
+from ._deckland import Campaign, Scenario, Simulation, __version__
 from ._deckland import land as _land
 
-__all__ = ["Landing", "Scenario", "Simulation", "land", "__version__"]
+__all__ = ["Campaign", "Landing", "Scenario", "Simulation", "land", "__version__"]
 
 
 class Landing(NamedTuple):

@@ -25,15 +25,20 @@ runs the settling to its end. It is truncated at `time_limit_s` (default the sce
 
 `reset(seed=...)` runs the scenario with that seed (its noise, gusts and waves), so the same
 seed gives the same episode.
+
+Randomised scenarios, `campaign="sea-state-4"` (a campaign file or built-in, or a
+`deckland.Campaign`): each reset flies one of the campaign's runs, its index drawn from the
+environment's generator (`info["campaign_run"]`), with that run's inputs and seed; `overrides`
+apply on top. The same reset seed gives the same run.
 """
 
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Union
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from ._deckland import Scenario, Simulation
+from ._deckland import Campaign, Scenario, Simulation
 
 CRASHES = {"tip-over", "off-deck", "collision", "diverged", "sliding", "unsettled", "aborted"}
 
@@ -45,7 +50,7 @@ class DeckLandingEnv(gymnasium.Env):
 
     def __init__(
         self,
-        scenario: str = "paper-vision",
+        scenario: Optional[str] = None,
         observation: str = "features",
         grey: bool = False,
         image_scale: int = 1,
@@ -53,6 +58,7 @@ class DeckLandingEnv(gymnasium.Env):
         time_limit_s: Optional[float] = None,
         overrides: Optional[Dict[str, Any]] = None,
         render_mode: Optional[str] = None,
+        campaign: Union[None, str, Campaign] = None,
     ):
         if observation not in ("features", "image"):
             raise ValueError(f"observation must be 'features' or 'image', not {observation!r}")
@@ -62,8 +68,18 @@ class DeckLandingEnv(gymnasium.Env):
             raise ValueError(f"max_accel_mps2 must be positive, not {max_accel_mps2!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
-        base = Scenario.from_file(scenario) if scenario.endswith(".toml") else Scenario.builtin(scenario)
-        self._base = base.with_overrides(overrides or {})
+        if campaign is not None and scenario is not None:
+            raise ValueError("give a scenario or a campaign, not both")
+        self._overrides = dict(overrides or {})
+        self._campaign: Optional[Campaign] = None
+        if campaign is not None:
+            self._campaign = campaign if isinstance(campaign, Campaign) else Campaign(campaign)
+            # Its first run: checks the overrides and sizes the image.
+            self._base = self._campaign.scenario(0).with_overrides(self._overrides)
+        else:
+            scenario = scenario or "paper-vision"
+            base = Scenario.from_file(scenario) if scenario.endswith(".toml") else Scenario.builtin(scenario)
+            self._base = base.with_overrides(self._overrides)
         self._observation = observation
         self._grey = grey
         self._scale = image_scale
@@ -136,8 +152,13 @@ class DeckLandingEnv(gymnasium.Env):
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
+        info: Dict[str, Any] = {}
         scenario = self._base
-        if seed is not None:
+        if self._campaign is not None:
+            run = int(self.np_random.integers(self._campaign.runs))
+            scenario = self._campaign.scenario(run).with_overrides(self._overrides)
+            info["campaign_run"] = run
+        elif seed is not None:
             scenario = scenario.with_overrides({"seed": int(seed)})
         self._sim = Simulation(scenario, external=True)
         self._dt = 1.0 / self._sim.control_hz
@@ -146,7 +167,8 @@ class DeckLandingEnv(gymnasium.Env):
         self._image_cache = None
         self._done = False
         self._sim.run_until(self._dt)
-        return self._obs(), {"time_s": self._sim.time_s}
+        info["time_s"] = self._sim.time_s
+        return self._obs(), info
 
     def step(self, action):
         if self._done:

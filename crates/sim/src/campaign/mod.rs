@@ -27,6 +27,7 @@
 //! `[set]`. Inputs are listed, and drawn, in key order.
 
 mod distribution;
+mod files;
 mod stats;
 mod table;
 
@@ -37,6 +38,7 @@ use rand::rngs::ChaCha8Rng;
 use serde::Deserialize;
 
 pub use distribution::Distribution;
+pub use files::{CampaignMeta, InputMeta, RunStop};
 pub use stats::{campaign_stats, percentile, wilson_interval};
 pub use table::{CampaignTable, RunCells};
 
@@ -441,11 +443,22 @@ impl Campaign {
 
     /// A run's scenario.
     pub fn scenario(&self, draw: &RunDraw) -> Result<Scenario, ScenarioError> {
+        self.scenario_with(draw, &[])
+    }
+
+    /// A run's scenario with `extra` overrides applied after the run's own.
+    pub fn scenario_with(
+        &self,
+        draw: &RunDraw,
+        extra: &[String],
+    ) -> Result<Scenario, ScenarioError> {
+        let mut overrides = self.overrides(draw);
+        overrides.extend_from_slice(extra);
         Scenario::from_toml_in(
             &self.scenario_text,
             &self.scenario_origin,
             self.scenario_dir.as_deref(),
-            &self.overrides(draw),
+            &overrides,
         )
     }
 
