@@ -69,32 +69,38 @@ def env_steps_per_s(repeats, **kwargs):
 
 def env_overhead_us(repeats):
     """The environment's Python per step (features mode): env.step against the same control
-    ticks flown through the bare Simulation."""
-    scenario = deckland.Scenario.builtin("paper-vision").with_overrides({"seed": 1})
-    env = DeckLandingEnv(scenario="paper-vision")
+    ticks flown through the bare Simulation, on paper-oscillating (ideal features) with its
+    frames (an externally flown simulation renders them) at 64 x 48, so the difference is not
+    lost in the noise of rendering."""
+    small = {"seed": 1, "camera.width_px": 64, "camera.height_px": 48}
+    scenario = deckland.Scenario.builtin("paper-oscillating").with_overrides(small)
+    env = DeckLandingEnv(scenario="paper-oscillating", overrides=small)
 
+    # Each times its loop only (not the setup), per step; the best of `repeats`.
     def bare():
         sim = deckland.Simulation(scenario, external=True)
         dt = 1.0 / sim.control_hz
         sim.run_until(dt)
+        start = time.perf_counter()
         for i in range(300):
             sim.set_acceleration([0.0, 0.0, 0.0])
             sim.run_until(dt * (i + 2))
-        return 300
+        return (time.perf_counter() - start) / 300
 
     def through_env():
         env.reset(seed=1)
         action = np.zeros(3, dtype=np.float32)
+        start = time.perf_counter()
         for _ in range(300):
             env.step(action)
-        return 300
+        return (time.perf_counter() - start) / 300
 
-    return 1e6 * (best(repeats, through_env) - best(repeats, bare))
+    return 1e6 * (min(through_env() for _ in range(repeats)) - min(bare() for _ in range(repeats)))
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     overhead, physics = step_overhead_us(args.repeats)
     print(f"step(): {overhead:.2f} us of Python overhead per physics step ({physics:.2f} us of physics)")
