@@ -454,7 +454,11 @@ impl Renderer {
         // Per chunk of pixels: the ray geometry first, in straight-line float code the compiler
         // vectorises, then each texture sampled in one batch, then the colours combined.
         let mut kind = [Surface::Invalid; CHUNK];
-        let (mut coverage, mut sky_index) = ([0.0f32; CHUNK], [0u8; CHUNK]);
+        let mut coverage = [0.0f32; CHUNK];
+        // Each ray's hit point on the deck's plane (deck axes, m) and its footprint there
+        // before any blur; the z of the ray that gives the sky's shade (deck or world axes).
+        let (mut hit_x, mut hit_y) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
+        let (mut sharp_footprint, mut sky_z) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
         let mut glint_level = [0.0f32; CHUNK];
         let exposure = self.settings.effects.exposure_s > 0.0;
         let width = self.size().0 as usize;
@@ -542,9 +546,22 @@ impl Renderer {
                     }
                 }
             }
-            for k in 0..n.min(ray_y.len()).min(footprint_scale.len()) {
+            let len = n.min(ray_y.len()).min(footprint_scale.len());
+            // A full chunk's rays as arrays: loops of a known length vectorise with no scalar
+            // tail (and no bounds checks).
+            let full_chunk: Option<(&[f32; CHUNK], &[f32; CHUNK], &[f32; CHUNK])> = (|| {
+                Some((
+                    ray_x.try_into().ok()?,
+                    ray_y.try_into().ok()?,
+                    footprint_scale.try_into().ok()?,
+                ))
+            })(
+            );
+            // The deck's plane, every pixel: the hit point, how much of the footprint lies on
+            // the deck, the deck texture's coordinates; the kind of surface where the deck's
+            // plane decides it.
+            let mut deck_plane = |k: usize, rx: f32, ry: f32, scale: f32| {
                 // The ray (x, y, 1): the plane's hit point does not depend on its length.
-                let (rx, ry, scale) = (ray_x[k], ray_y[k], footprint_scale[k]);
                 let dx = m[(0, 0)] * rx + m[(0, 1)] * ry + m[(0, 2)];
                 let dy = m[(1, 0)] * rx + m[(1, 1)] * ry + m[(1, 2)];
                 let dz = m[(2, 0)] * rx + m[(2, 1)] * ry + m[(2, 2)];
@@ -552,7 +569,8 @@ impl Renderer {
                 let (x, y) = (camera.x + t * dx, camera.y + t * dy);
                 // Footprint along the ray's stretched direction: α · distance / cos(incidence)
                 // = α |r|² t / d_z for the ray r = (x, y, 1) of angular size α.
-                let mut footprint = scale * t / dz;
+                let sharp = scale * t / dz;
+                let mut footprint = sharp;
                 if EFFECTS {
                     // The blur widens the footprint by the motion over the exposure (in
                     // quadrature: the variances of two boxes add).
@@ -561,11 +579,50 @@ impl Renderer {
                 // How much of the footprint lies on the deck: the deck's edge is antialiased by
                 // blending deck and sea over one footprint around it.
                 let inside = (half.x - x.abs()).min(half.y - y.abs());
-                coverage[k] = (0.5 + inside / footprint).clamp(0.0, 1.0);
+                let covered = (0.5 + inside / footprint).clamp(0.0, 1.0);
+                coverage[k] = covered;
                 deck_lanes.u[k] = (y + half.y) * inverse_deck_texel;
                 deck_lanes.v[k] = (half.x - x) * inverse_deck_texel;
-                let lod = fast_log2(footprint * inverse_deck_texel) + lod_bias;
-                deck_lanes.lod[k] = lod;
+                deck_lanes.lod[k] = fast_log2(footprint * inverse_deck_texel) + lod_bias;
+                (hit_x[k], hit_y[k], sharp_footprint[k], sky_z[k]) = (x, y, sharp, dz);
+                kind[k] = if SEA_LEVEL {
+                    // Only the deck is decided here; the sea's pass decides the rest.
+                    let valid = !(scale <= 0.0 || sea_height <= 0.0);
+                    if valid && height > 0.0 && dz > 1e-4 && covered >= 1.0 {
+                        Surface::Deck
+                    } else {
+                        Surface::Invalid
+                    }
+                } else if scale <= 0.0 || height <= 0.0 {
+                    // No ray, or a camera at or below the deck: nothing meaningful to see.
+                    Surface::Invalid
+                } else if dz <= 1e-4 {
+                    Surface::Sky
+                } else if t > FAR_M {
+                    Surface::Horizon
+                } else if covered >= 1.0 {
+                    Surface::Deck
+                } else if covered <= 0.0 {
+                    Surface::Sea
+                } else {
+                    Surface::DeckEdge
+                };
+            };
+            match full_chunk {
+                Some((rx, ry, scale)) => {
+                    for k in 0..CHUNK {
+                        deck_plane(k, rx[k], ry[k], scale[k]);
+                    }
+                }
+                None => {
+                    for k in 0..len {
+                        deck_plane(k, ray_x[k], ray_y[k], footprint_scale[k]);
+                    }
+                }
+            }
+            // The sea, only in chunks that show more than the deck.
+            let all_deck = kind[..len].iter().all(|&k| k == Surface::Deck);
+            let mut sea_pixel = |k: usize, rx: f32, ry: f32, scale: f32| {
                 if SEA_LEVEL {
                     // The ray in world axes meets the level sea; the deck, a freeboard above
                     // it, hides the sea wherever the ray meets it. Even when the deck's heave
@@ -573,6 +630,7 @@ impl Renderer {
                     // water at a ship's stern rises and falls with the hull, and its freeboard
                     // keeps it off the pad (a flat sea drawn over a dipping pad would blind the
                     // camera a metre over the deck).
+                    let dz = sky_z[k];
                     let wx = mw[(0, 0)] * rx + mw[(0, 1)] * ry + mw[(0, 2)];
                     let wy = mw[(1, 0)] * rx + mw[(1, 1)] * ry + mw[(1, 2)];
                     let wz = mw[(2, 0)] * rx + mw[(2, 1)] * ry + mw[(2, 2)];
@@ -601,35 +659,34 @@ impl Renderer {
                     }
                     sea_lanes.lod[k] =
                         fast_log2(sea_footprint * inverse_deck_texel) + lod_bias + sea_lod_offset;
-                    sky_index[k] = ((-wz).clamp(0.0, 1.0) * 64.0) as u8;
+                    sky_z[k] = wz;
                 } else {
-                    kind[k] = if scale <= 0.0 || height <= 0.0 {
-                        // No ray, or a camera at or below the deck: nothing meaningful to see.
-                        Surface::Invalid
-                    } else if dz <= 1e-4 {
-                        Surface::Sky
-                    } else if t > FAR_M {
-                        Surface::Horizon
-                    } else if coverage[k] >= 1.0 {
-                        Surface::Deck
-                    } else if coverage[k] <= 0.0 {
-                        Surface::Sea
-                    } else {
-                        Surface::DeckEdge
-                    };
                     // The hit point in world axes (relative to the target centre), for the sea.
+                    let (x, y) = (hit_x[k], hit_y[k]);
                     let (north, east) = (bow.x * x - bow.y * y, bow.y * x + bow.x * y);
                     sea_lanes.u[k] = sea_origin.y + east * inverse_sea_texel;
                     sea_lanes.v[k] = sea_origin.x + north * inverse_sea_texel;
-                    sea_lanes.lod[k] = lod + sea_lod_offset;
+                    sea_lanes.lod[k] = deck_lanes.lod[k] + sea_lod_offset;
                     if EFFECTS {
-                        let sharp = scale * t / dz;
+                        let sharp = sharp_footprint[k];
                         let sea_footprint = (sharp * sharp + sea_blur[k]).sqrt();
                         sea_lanes.lod[k] = fast_log2(sea_footprint * inverse_deck_texel)
                             + lod_bias
                             + sea_lod_offset;
                     }
-                    sky_index[k] = ((-dz).clamp(0.0, 1.0) * 64.0) as u8;
+                }
+            };
+            match full_chunk {
+                _ if all_deck => {}
+                Some((rx, ry, scale)) => {
+                    for k in 0..CHUNK {
+                        sea_pixel(k, rx[k], ry[k], scale[k]);
+                    }
+                }
+                None => {
+                    for k in 0..len {
+                        sea_pixel(k, ray_x[k], ray_y[k], footprint_scale[k]);
+                    }
                 }
             }
             let any_sea = kind[..n]
@@ -730,7 +787,9 @@ impl Renderer {
                 };
                 colours[k] = match kind[k] {
                     Surface::Invalid => 0,
-                    Surface::Sky => self.sky[usize::from(sky_index[k])],
+                    Surface::Sky => {
+                        self.sky[usize::from(((-sky_z[k]).clamp(0.0, 1.0) * 64.0) as u8)]
+                    }
                     Surface::Horizon => horizon,
                     Surface::Deck => deck(),
                     Surface::Sea => sea(),
