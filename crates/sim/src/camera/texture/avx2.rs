@@ -12,15 +12,19 @@
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::{
-    __m256, __m256i, _mm256_add_epi16, _mm256_add_epi32, _mm256_and_si256, _mm256_cvttps_epi32,
-    _mm256_i32gather_epi32, _mm256_loadu_ps, _mm256_max_epi32, _mm256_max_ps, _mm256_min_epi32,
-    _mm256_min_ps, _mm256_mul_ps, _mm256_mullo_epi16, _mm256_mullo_epi32, _mm256_or_si256,
-    _mm256_set1_epi32, _mm256_set1_ps, _mm256_slli_epi32, _mm256_srai_epi32, _mm256_srav_epi32,
-    _mm256_srli_epi16, _mm256_srli_epi32, _mm256_srlv_epi32, _mm256_storeu_si256, _mm256_sub_epi32,
-    _mm256_testz_si256,
+    __m256, __m256i, _mm256_add_epi16, _mm256_add_epi32, _mm256_and_si256, _mm256_blendv_epi8,
+    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_i32gather_epi32, _mm256_loadu_ps,
+    _mm256_loadu_si256, _mm256_max_epi32, _mm256_max_ps, _mm256_min_epi32, _mm256_min_ps,
+    _mm256_mul_ps, _mm256_mullo_epi16, _mm256_mullo_epi32, _mm256_or_si256,
+    _mm256_permutevar8x32_epi32, _mm256_set1_epi32, _mm256_set1_ps, _mm256_slli_epi32,
+    _mm256_srai_epi32, _mm256_srav_epi32, _mm256_srli_epi16, _mm256_srli_epi32, _mm256_srlv_epi32,
+    _mm256_storeu_si256, _mm256_sub_epi32, _mm256_testz_si256,
 };
 
 use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
+
+// The level table's in-register lookup reads sixteen entries.
+const _: () = assert!(MAX_LEVELS >= 16);
 
 /// Whether this CPU can run the kernel (the answer is cached by the standard library).
 pub(super) fn available() -> bool {
@@ -87,9 +91,27 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         Self { texture }
     }
 
-    /// One level's table entry for each lane's `level` (each in 0..MAX_LEVELS).
+    /// One level's table entry for each lane's `level` (each in 0..=top_level, and so in
+    /// 0..MAX_LEVELS).
     #[target_feature(enable = "avx2")]
-    fn table(table: &[i32; MAX_LEVELS], level: __m256i) -> __m256i {
+    fn table(table: &[i32; MAX_LEVELS], top_level: usize, level: __m256i) -> __m256i {
+        if top_level < 16 {
+            // Sixteen entries cover every level: two in-register permutes and a blend, in
+            // place of a gather.
+            // SAFETY: the table holds MAX_LEVELS ≥ 16 entries; each load reads eight.
+            let (low, high) = unsafe {
+                (
+                    _mm256_loadu_si256(table.as_ptr().cast::<__m256i>()),
+                    _mm256_loadu_si256(table[8..].as_ptr().cast::<__m256i>()),
+                )
+            };
+            let upper = _mm256_cmpgt_epi32(level, _mm256_set1_epi32(7));
+            return _mm256_blendv_epi8(
+                _mm256_permutevar8x32_epi32(low, level),
+                _mm256_permutevar8x32_epi32(high, level),
+                upper,
+            );
+        }
         // SAFETY: every lane of `level` is in 0..MAX_LEVELS (the callers clamp it), the table's
         // length.
         unsafe { _mm256_i32gather_epi32::<4>(table.as_ptr(), level) }
@@ -211,7 +233,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             Self::level_size(t.width[0], level),
             Self::level_size(t.height[0], level),
         );
-        let offset = Self::table(&t.offset, level);
+        let offset = Self::table(&t.offset, t.top_level, level);
         let coarser_offset = _mm256_min_epi32(
             _mm256_add_epi32(offset, _mm256_mullo_epi32(width, height)),
             _mm256_set1_epi32(t.offset[t.top_level]),

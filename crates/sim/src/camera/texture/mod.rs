@@ -424,10 +424,15 @@ mod tests {
         // Odd sizes (clamped) and power-of-two sizes (wrapped); coordinates inside, outside and
         // far outside the texture, levels below zero and past the top, and a lane count that
         // leaves a remainder after the eight-wide groups.
+        // Tables of under 8 levels, of 8 to 15 (the vector path's in-register lookup, both
+        // halves) and of 17 (its gather).
         for texture in [
             random_texture(37, 23, Addressing::Clamp),
             random_texture(64, 16, Addressing::Wrap),
+            random_texture(1500, 3, Addressing::Clamp),
+            random_texture(1 << 16, 2, Addressing::Wrap),
         ] {
+            assert!(texture.top_level < 8 || texture.top_level >= 10);
             let mut state = 7u64;
             let mut uniform = |low: f32, high: f32| {
                 state = state
@@ -438,7 +443,7 @@ mod tests {
             let count = 1003;
             let mut u: Vec<f32> = (0..count).map(|_| uniform(-150.0, 150.0)).collect();
             let v: Vec<f32> = (0..count).map(|_| uniform(-100.0, 100.0)).collect();
-            let lod: Vec<f32> = (0..count).map(|_| uniform(-2.0, 9.0)).collect();
+            let lod: Vec<f32> = (0..count).map(|_| uniform(-2.0, 18.0)).collect();
             u[0] = 1e12;
             u[1] = -1e12;
             u[2] = 0.5;
