@@ -155,7 +155,13 @@ impl NoiseRow {
                         }
                         lattice(cx, cy, o.seed)
                     };
-                    o.top = at(0, 0) + o.sx * (at(1, 0) - at(0, 0));
+                    // Stepping into the next cell along the row, its top edge is the last
+                    // cell's bottom: half the lattice values.
+                    o.top = if o.cell == Some(yi - 1) {
+                        o.bottom
+                    } else {
+                        at(0, 0) + o.sx * (at(1, 0) - at(0, 0))
+                    };
                     o.bottom = at(0, 1) + o.sx * (at(1, 1) - at(0, 1));
                     o.cell = Some(yi);
                 }
