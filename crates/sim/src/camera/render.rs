@@ -549,14 +549,13 @@ impl Renderer {
             let len = n.min(ray_y.len()).min(footprint_scale.len());
             // A full chunk's rays as arrays: loops of a known length vectorise with no scalar
             // tail (and no bounds checks).
-            let full_chunk: Option<(&[f32; CHUNK], &[f32; CHUNK], &[f32; CHUNK])> = (|| {
+            let full_chunk: ChunkRays<'_> = (|| {
                 Some((
                     ray_x.try_into().ok()?,
                     ray_y.try_into().ok()?,
                     footprint_scale.try_into().ok()?,
                 ))
-            })(
-            );
+            })();
             // The deck's plane, every pixel: the hit point, how much of the footprint lies on
             // the deck, the deck texture's coordinates; the kind of surface where the deck's
             // plane decides it.
@@ -608,18 +607,8 @@ impl Renderer {
                     Surface::DeckEdge
                 };
             };
-            match full_chunk {
-                Some((rx, ry, scale)) => {
-                    for k in 0..CHUNK {
-                        deck_plane(k, rx[k], ry[k], scale[k]);
-                    }
-                }
-                None => {
-                    for k in 0..len {
-                        deck_plane(k, ray_x[k], ray_y[k], footprint_scale[k]);
-                    }
-                }
-            }
+            let rays = (ray_x, ray_y, footprint_scale);
+            for_each_ray(full_chunk, rays, len, &mut deck_plane);
             // The sea, only in chunks that show more than the deck.
             let all_deck = kind[..len].iter().all(|&k| k == Surface::Deck);
             let mut sea_pixel = |k: usize, rx: f32, ry: f32, scale: f32| {
@@ -676,18 +665,8 @@ impl Renderer {
                     }
                 }
             };
-            match full_chunk {
-                _ if all_deck => {}
-                Some((rx, ry, scale)) => {
-                    for k in 0..CHUNK {
-                        sea_pixel(k, rx[k], ry[k], scale[k]);
-                    }
-                }
-                None => {
-                    for k in 0..len {
-                        sea_pixel(k, ray_x[k], ray_y[k], footprint_scale[k]);
-                    }
-                }
+            if !all_deck {
+                for_each_ray(full_chunk, rays, len, &mut sea_pixel);
             }
             let any_sea = kind[..n]
                 .iter()
@@ -1010,6 +989,32 @@ impl Renderer {
         let offset = noise_offset(self.settings.seed, frame_index);
         for (i, (sum, pixel)) in sums.iter().zip(buffer.iter_mut()).enumerate() {
             *pixel = self.expose(luma(*sum) as f32 * scale, gain, offset, i);
+        }
+    }
+}
+
+/// A chunk's rays: x, y and footprint scale, each as a whole chunk's array when it is one.
+type ChunkRays<'a> = Option<(&'a [f32; CHUNK], &'a [f32; CHUNK], &'a [f32; CHUNK])>;
+
+/// Calls `pixel(k, ray x, ray y, footprint scale)` for the first `len` rays of a chunk; over
+/// arrays of a known length for a whole chunk, so that the loop vectorises with no scalar tail.
+#[inline(always)]
+fn for_each_ray(
+    full_chunk: ChunkRays<'_>,
+    (ray_x, ray_y, footprint_scale): (&[f32], &[f32], &[f32]),
+    len: usize,
+    pixel: &mut impl FnMut(usize, f32, f32, f32),
+) {
+    match full_chunk {
+        Some((x, y, scale)) => {
+            for k in 0..CHUNK {
+                pixel(k, x[k], y[k], scale[k]);
+            }
+        }
+        None => {
+            for k in 0..len {
+                pixel(k, ray_x[k], ray_y[k], footprint_scale[k]);
+            }
         }
     }
 }
