@@ -16,7 +16,7 @@ use pyo3::types::{PyDict, PyList};
 
 use deckland_flight::Command;
 use deckland_sim::ScenarioSource;
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// Where a scenario comes from: a built-in or a file, or one run of a campaign.
 #[derive(Clone)]
@@ -255,6 +255,12 @@ fn vector<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, &[v.x, v.y, v.z])
 }
 
+/// A rotation as its unit quaternion's (w, x, y, z).
+fn wxyz<'py>(py: Python<'py>, rotation: &UnitQuaternion<f64>) -> Bound<'py, PyArray1<f64>> {
+    let q = rotation.quaternion();
+    PyArray1::from_slice(py, &[q.w, q.i, q.j, q.k])
+}
+
 #[pymethods]
 impl Simulation {
     /// A simulation of `scenario` at its start; with `external=True` the built-in law does not
@@ -365,26 +371,18 @@ impl Simulation {
         let truth = self.sim.truth();
         let dict = PyDict::new(py);
         let body = &truth.body;
-        let q = body.world_from_body.quaternion();
         dict.set_item("time_s", deckland_core::seconds(truth.time_ns))?;
         dict.set_item("position_m", vector(py, &body.position_in_world_m))?;
         dict.set_item("velocity_mps", vector(py, &body.velocity_in_world_mps))?;
-        dict.set_item(
-            "attitude_wxyz",
-            PyArray1::from_slice(py, &[q.w, q.i, q.j, q.k]),
-        )?;
+        dict.set_item("attitude_wxyz", wxyz(py, &body.world_from_body))?;
         dict.set_item(
             "rate_radps",
             vector(py, &body.angular_velocity_in_body_radps),
         )?;
         let deck = &truth.deck;
-        let d = deck.world_from_deck.quaternion();
         dict.set_item("deck_position_m", vector(py, &deck.position_in_world_m))?;
         dict.set_item("deck_velocity_mps", vector(py, &deck.velocity_in_world_mps))?;
-        dict.set_item(
-            "deck_attitude_wxyz",
-            PyArray1::from_slice(py, &[d.w, d.i, d.j, d.k]),
-        )?;
+        dict.set_item("deck_attitude_wxyz", wxyz(py, &deck.world_from_deck))?;
         dict.set_item("wind_mps", vector(py, &truth.wind_in_world_mps))?;
         dict.set_item("height_m", truth.height_m())?;
         Ok(dict)
@@ -698,13 +696,9 @@ fn tick_dict<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let dict = PyDict::new(py);
     let estimate = &inputs.estimate;
-    let q = estimate.world_from_body.quaternion();
     dict.set_item("time_s", deckland_core::seconds(inputs.time_ns))?;
     dict.set_item("phase", inputs.phase.name())?;
-    dict.set_item(
-        "attitude_wxyz",
-        PyArray1::from_slice(py, &[q.w, q.i, q.j, q.k]),
-    )?;
+    dict.set_item("attitude_wxyz", wxyz(py, &estimate.world_from_body))?;
     dict.set_item(
         "position_m",
         estimate.position_in_world_m.map(|v| vector(py, &v)),

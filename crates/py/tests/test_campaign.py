@@ -65,6 +65,8 @@ def test_bad_campaigns_are_value_errors():
         Campaign("no-such-campaign")
     with pytest.raises(ValueError):
         Campaign("paper-robustness", runs=0)
+    with pytest.raises(ValueError, match="not a directory"):
+        run("paper-robustness", runs=1, out=__file__)
     with pytest.raises(ValueError, match="executor"):
         run("paper-robustness", runs=1, executor="dask")
     campaign = Campaign("paper-robustness", runs=2)

@@ -79,14 +79,18 @@ def run(
         raise ValueError(f"executor must be 'serial' or 'ray', not {executor!r}")
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
+        if out_dir.exists() and not out_dir.is_dir():
+            raise ValueError(f"out: {out_dir} is a file, not a directory")
         out_dir.mkdir(parents=True, exist_ok=True)
 
     rows: Rows = []
     pids: Set[int] = set()
     if executor == "serial":
+        landed = 0
         for i in range(campaign.runs):
             rows.append(campaign.run_one(i))
-            _progress(campaign, len(rows), _landed(rows), progress)
+            landed += _landed(rows[-1:])
+            _progress(campaign, len(rows), landed, progress)
         pids.add(os.getpid())
     else:
         rows, pids = _run_on_ray(campaign, progress)
@@ -120,10 +124,12 @@ def _run_on_ray(campaign: Campaign, progress: bool) -> Tuple[Rows, Set[int]]:
     pending = [remote.remote(shared, batch) for batch in _batches(campaign.runs, workers)]
     rows: Rows = []
     pids: Set[int] = set()
+    landed = 0
     while pending:
         finished, pending = ray.wait(pending, num_returns=1)
         batch, pid = ray.get(finished[0])
         rows.extend(batch)
         pids.add(pid)
-        _progress(campaign, len(rows), _landed(rows), progress)
+        landed += _landed(batch)
+        _progress(campaign, len(rows), landed, progress)
     return rows, pids
