@@ -1,6 +1,8 @@
 //! `deckland._deckland`, the native half of the `deckland` Python package: scenarios (built-in,
-//! from a file, with overrides), whole landings, and the step API with the state between steps
-//! as NumPy arrays. Frames and units are the simulator's: world NED, body FRD, SI units, times
+//! from a file, with overrides), whole landings, the step API with the state between steps
+//! as NumPy arrays and an externally flown mode (commands set between steps, or a Python
+//! controller called at each control tick), and campaigns run one run at a time with the
+//! CLI's output files. Frames and units are the simulator's: world NED, body FRD, SI units, times
 //! in seconds at the boundary (nanoseconds inside).
 //!
 //! Errors are Python exceptions carrying the CLI's messages: `ValueError` for bad input (a

@@ -1,5 +1,7 @@
 //! Monte-Carlo landing campaigns: one base scenario run many times with inputs drawn from
-//! distributions, and the statistics of how the landings went.
+//! distributions, and the statistics of how the landings went. `files` is what every runner
+//! (the CLI's thread pool, Python, Ray) shares: one run from its draw to its row, and the
+//! metadata and statistics of `stats.json`, so they all write the same bytes.
 //!
 //! A campaign file (TOML):
 //!
