@@ -110,3 +110,26 @@ fn effects(bencher: divan::Bencher, effect: &str) {
         pool.install(|| r.render_frame(&track, 1.0, 0, gain, divan::black_box(&mut frame)))
     });
 }
+
+/// A renderer's start: the deck texture of the default 10 m × 6 m layout at 5 mm, the 1024²
+/// sea tile (both baked with their mip chains) and the 640 × 480 ray table, on one thread. Each
+/// run of a campaign pays it (a seed of its own: no texture cache).
+#[divan::bench(sample_count = 10)]
+fn bake(bencher: divan::Bencher) {
+    let k = PinholeIntrinsics::from_horizontal_fov(640, 480, 90f64.to_radians());
+    let model = CameraModel::new(k, BrownConrady::none()).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let layout = TargetLayout::paper_default();
+    let mut seed = 1000;
+    bencher.bench_local(|| {
+        seed += 1;
+        let settings = RenderSettings {
+            seed,
+            ..RenderSettings::default()
+        };
+        pool.install(|| Renderer::new(model, CameraMount::default(), &layout, settings))
+    });
+}

@@ -74,34 +74,70 @@ pub fn fractal_noise(
     sum / norm
 }
 
-/// `fractal_noise` along a row of constant `x`, bit for bit, for baking textures a row at a
-/// time: each octave keeps the lattice values of the cell it is in (the interpolation along x,
-/// fixed for the row) until `y` leaves that cell, so coarse octaves hash once per cell rather than
-/// once per texel.
+/// `fractal_noise` over a grid of points, a row of constant `x` at a time along the fixed
+/// columns `ys`, bit for bit, for baking textures. What depends on `y` alone (each octave's
+/// cell row and blend along y) is worked out once for all rows; each octave keeps its lattice
+/// values down the two cell columns `xi` and `xi + 1` while the rows stay between them, and a
+/// row in the next cell column reuses the right one as its left: the finest octave hashes once
+/// per texel, the coarser ones a fraction of that. Rows in order are cheapest; any order gives
+/// the same values.
 #[derive(Debug, Clone)]
-pub struct NoiseRow {
-    octaves: Vec<OctaveRow>,
+pub struct NoiseGrid {
+    octaves: Vec<OctaveGrid>,
     norm: f64,
 }
 
 #[derive(Debug, Clone)]
-struct OctaveRow {
+struct OctaveGrid {
     amplitude: f64,
     frequency: f64,
     seed: u64,
     period: Option<i64>,
-    xi: i64,
-    sx: f64,
-    /// The cell row `yi` the cached `top`/`bottom` belong to.
-    cell: Option<i64>,
-    top: f64,
-    bottom: f64,
+    /// The first cell row the columns reach, and each column's cell row counted from it.
+    first_cell: i64,
+    cell_of: Vec<usize>,
+    /// Each column's smootherstep blend along y within its cell.
+    sy: Vec<f64>,
+    /// The cell column whose lattice values `left` (at `xi`) and `right` (at `xi + 1`) hold,
+    /// one per cell row from `first_cell`.
+    xi: Option<i64>,
+    left: Vec<f64>,
+    right: Vec<f64>,
+    /// The lattice blended along x for the current row, per cell row.
+    edge: Vec<f64>,
 }
 
-impl NoiseRow {
-    /// The row `x = x_m` of `fractal_noise(x_m, ·, cell_m, octaves, persistence, seed, period_m)`.
+impl OctaveGrid {
+    /// The lattice values of cell column `cx` at the cell rows from `first_cell` on.
+    fn lattice_column(&self, cx: i64, column: &mut [f64]) {
+        match self.period {
+            Some(p) => {
+                // Wrapped: the rows count up through the period (one division per column, not
+                // two per value).
+                let cx = cx.rem_euclid(p);
+                let mut cy = self.first_cell.rem_euclid(p);
+                for value in column.iter_mut() {
+                    *value = lattice(cx, cy, self.seed);
+                    cy += 1;
+                    if cy == p {
+                        cy = 0;
+                    }
+                }
+            }
+            None => {
+                for (k, value) in column.iter_mut().enumerate() {
+                    *value = lattice(cx, self.first_cell + k as i64, self.seed);
+                }
+            }
+        }
+    }
+}
+
+impl NoiseGrid {
+    /// `fractal_noise(·, ys[j], cell_m, octaves, persistence, seed, period_m)` for every
+    /// column `ys[j]` (finite values).
     pub fn new(
-        x_m: f64,
+        ys: &[f64],
         cell_m: f64,
         octaves: u32,
         persistence: f64,
@@ -110,63 +146,75 @@ impl NoiseRow {
     ) -> Self {
         let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
         let (mut norm, mut amplitude, mut frequency) = (0.0, 1.0, 1.0 / cell_m);
-        let mut rows = Vec::with_capacity(octaves as usize);
+        let mut grids = Vec::with_capacity(octaves as usize);
         for octave in 0..octaves {
-            let x = x_m * frequency;
-            let x0 = x.floor();
-            rows.push(OctaveRow {
+            let cells: Vec<i64> = ys
+                .iter()
+                .map(|y_m| (y_m * frequency).floor() as i64)
+                .collect();
+            let first_cell = cells.iter().copied().min().unwrap_or(0);
+            let last_cell = cells.iter().copied().max().unwrap_or(0);
+            // Each cell reads its own row of the lattice and the next.
+            let rows = (last_cell - first_cell + 2) as usize;
+            grids.push(OctaveGrid {
                 amplitude,
                 frequency,
                 seed: mix(seed.wrapping_add(u64::from(octave))),
                 period: period_m.map(|p| (p * frequency).round() as i64),
-                xi: x0 as i64,
-                sx: fade(x - x0),
-                cell: None,
-                top: 0.0,
-                bottom: 0.0,
+                first_cell,
+                cell_of: cells.iter().map(|&c| (c - first_cell) as usize).collect(),
+                sy: ys
+                    .iter()
+                    .zip(&cells)
+                    .map(|(y_m, &cell)| fade(y_m * frequency - cell as f64))
+                    .collect(),
+                xi: None,
+                left: vec![0.0; rows],
+                right: vec![0.0; rows],
+                edge: vec![0.0; rows],
             });
             norm += amplitude;
             amplitude *= persistence;
             frequency *= 2.0;
         }
         Self {
-            octaves: rows,
+            octaves: grids,
             norm,
         }
     }
 
-    /// The noise at every `(x_m, ys[j])` into `out[j]`, the same bits as `fractal_noise` point by
-    /// point. Octave by octave over the whole row: the texels' sums do not wait on each other.
-    pub fn fill(&mut self, ys: &[f64], out: &mut [f64]) {
+    /// The noise at every `(x_m, ys[j])` into `out[j]` (as many as the shorter of the two).
+    pub fn fill_row(&mut self, x_m: f64, out: &mut [f64]) {
         let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
         out.fill(0.0);
         for o in &mut self.octaves {
-            for (y_m, sum) in ys.iter().zip(out.iter_mut()) {
-                let y = y_m * o.frequency;
-                let truncated = y as i64;
-                let yi = truncated - i64::from((truncated as f64) > y);
-                let y0 = yi as f64;
-                if o.cell != Some(yi) {
-                    let at = |dx: i64, dy: i64| {
-                        let (mut cx, mut cy) = (o.xi + dx, yi + dy);
-                        if let Some(p) = o.period {
-                            cx = cx.rem_euclid(p);
-                            cy = cy.rem_euclid(p);
-                        }
-                        lattice(cx, cy, o.seed)
-                    };
-                    // Stepping into the next cell along the row, its top edge is the last
-                    // cell's bottom: half the lattice values.
-                    o.top = if o.cell == Some(yi - 1) {
-                        o.bottom
-                    } else {
-                        at(0, 0) + o.sx * (at(1, 0) - at(0, 0))
-                    };
-                    o.bottom = at(0, 1) + o.sx * (at(1, 1) - at(0, 1));
-                    o.cell = Some(yi);
+            let x = x_m * o.frequency;
+            let x0 = x.floor();
+            let (xi, sx) = (x0 as i64, fade(x - x0));
+            if o.xi != Some(xi) {
+                let mut left = std::mem::take(&mut o.left);
+                let mut right = std::mem::take(&mut o.right);
+                if o.xi == Some(xi - 1) {
+                    // The next cell column: its left edge is the last one's right.
+                    std::mem::swap(&mut left, &mut right);
+                } else {
+                    o.lattice_column(xi, &mut left);
                 }
-                let sy = fade(y - y0);
-                *sum += o.amplitude * (o.top + sy * (o.bottom - o.top));
+                o.lattice_column(xi + 1, &mut right);
+                (o.left, o.right, o.xi) = (left, right, Some(xi));
+            }
+            for ((edge, &left), &right) in o.edge.iter_mut().zip(&o.left).zip(&o.right) {
+                *edge = left + sx * (right - left);
+            }
+            let (edge, amplitude) = (&o.edge, o.amplitude);
+            for ((sum, &cell), &sy) in out.iter_mut().zip(&o.cell_of).zip(&o.sy) {
+                // `cell + 1` is inside `edge` by construction (rows = span + 2); `get` keeps
+                // that unproven fact from becoming a panic branch.
+                let (top, bottom) = (
+                    edge.get(cell).copied().unwrap_or(0.0),
+                    edge.get(cell + 1).copied().unwrap_or(0.0),
+                );
+                *sum += amplitude * (top + sy * (bottom - top));
             }
         }
         for sum in out.iter_mut() {
@@ -180,18 +228,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn noise_rows_equal_the_fractal_noise_bit_for_bit() {
+    fn noise_grid_rows_equal_the_fractal_noise_bit_for_bit() {
         for (period, cell) in [(None, 0.64), (Some(20.48), 0.32)] {
-            for row in 0..20 {
-                let x = -3.0 + row as f64 * 0.137;
-                let ys: Vec<f64> = (0..2000)
-                    .map(|column| -5.0 + column as f64 * 0.005)
-                    .collect();
+            let ys: Vec<f64> = (0..2000)
+                .map(|column| -5.0 + column as f64 * 0.005)
+                .collect();
+            let mut grid = NoiseGrid::new(&ys, cell, 8, 0.8, 5, period);
+            // Rows in order (the lattice columns carried from row to row), then some out of
+            // order and repeated (the columns worked afresh).
+            let in_order = (0..40).map(|row| -3.0 + row as f64 * 0.0137);
+            let scattered = [0.7, -2.9, 0.7, 11.3, -3.0, -3.0 + 0.0137];
+            for x in in_order.chain(scattered) {
                 let mut filled = vec![0.0; ys.len()];
-                NoiseRow::new(x, cell, 8, 0.8, 5, period).fill(&ys, &mut filled);
+                grid.fill_row(x, &mut filled);
                 for (column, (&y, filled)) in ys.iter().zip(&filled).enumerate() {
                     let exact = fractal_noise(x, y, cell, 8, 0.8, 5, period).to_bits();
-                    assert_eq!(filled.to_bits(), exact, "row {row}, column {column}");
+                    assert_eq!(filled.to_bits(), exact, "row {x}, column {column}");
                 }
             }
         }

@@ -12,7 +12,7 @@ use deckland_vision::target::{Paint, TargetLayout};
 use super::effects::{
     CameraEffects, NOISE_TABLE, NOISE_TABLE_SCALE, ViewTrack, noise_offset, noise_sample,
 };
-use super::noise::NoiseRow;
+use super::noise::NoiseGrid;
 use super::texture::{
     Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb, with_wide_vectors,
 };
@@ -268,7 +268,7 @@ impl Renderer {
     ) -> Self {
         let rays = RayTable::new(&model);
         let deck = cached_deck(layout, settings.deck_texel_m, settings.seed);
-        let sea = Arc::new(bake_sea(settings.sea_texel_m, settings.seed));
+        let sea = cached_sea(settings.sea_texel_m, settings.seed);
         Self {
             model,
             mount,
@@ -1090,43 +1090,71 @@ impl RayTable {
     }
 }
 
-/// Deck textures baked in this process, newest last: runs of one scenario (a sweep, a
-/// benchmark) share the texture instead of baking it again (a third of a second for the default
-/// deck). Baking is deterministic, so sharing changes no pixel.
-type DeckKey = (TargetLayout, u64, u64);
-static DECK_CACHE: Mutex<Vec<(DeckKey, Arc<MipTexture>)>> = Mutex::new(Vec::new());
-/// Textures kept: a 10 m × 6 m deck at 5 mm is about 13 MB with its mip levels.
-const DECK_CACHE_ENTRIES: usize = 4;
+/// Textures baked in this process, newest last: runs of one scenario (a sweep, a benchmark, a
+/// Gymnasium environment's resets) share them instead of baking them again (a tenth of a second
+/// for the default deck and sea). Baking is deterministic, so sharing changes no pixel.
+#[derive(Debug, Clone, PartialEq)]
+enum TextureKey {
+    /// The layout, the texel size's bits and the seed.
+    Deck(TargetLayout, u64, u64),
+    /// The texel size's bits and the seed.
+    Sea(u64, u64),
+}
+static TEXTURE_CACHE: Mutex<Vec<(TextureKey, Arc<MipTexture>)>> = Mutex::new(Vec::new());
+/// Textures kept: a 10 m × 6 m deck at 5 mm is about 13 MB with its mip levels, a sea tile
+/// about 6 MB.
+const TEXTURE_CACHE_ENTRIES: usize = 8;
 
-fn cached_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> Arc<MipTexture> {
-    let key = (layout.clone(), texel_m.to_bits(), seed);
+/// The texture of `key`, from the cache or baked by `bake` (and cached).
+fn cached_texture(key: TextureKey, bake: impl FnOnce() -> MipTexture) -> Arc<MipTexture> {
     // A poisoned lock only means another thread panicked while holding it; the list is intact.
-    if let Some((_, texture)) = DECK_CACHE
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .iter()
-        .find(|(k, _)| *k == key)
-    {
+    let cache = || TEXTURE_CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, texture)) = cache().iter().find(|(k, _)| *k == key) {
         return Arc::clone(texture);
     }
-    let texture = Arc::new(bake_deck(layout, texel_m, seed));
-    let mut cache = DECK_CACHE.lock().unwrap_or_else(|e| e.into_inner());
-    if cache.len() >= DECK_CACHE_ENTRIES {
+    let texture = Arc::new(bake());
+    let mut cache = cache();
+    if cache.len() >= TEXTURE_CACHE_ENTRIES {
         cache.remove(0);
     }
     cache.push((key, Arc::clone(&texture)));
     texture
 }
 
-/// The texels of a `width` × `height` image, row-major, rows computed in parallel by
-/// `row(index, texels)`. Each texel depends only on its own position, so the result does not
-/// depend on the thread count.
-fn bake(width: usize, height: usize, row: impl Fn(usize, &mut [u32]) + Sync) -> Vec<u32> {
+fn cached_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> Arc<MipTexture> {
+    let key = TextureKey::Deck(layout.clone(), texel_m.to_bits(), seed);
+    cached_texture(key, || bake_deck(layout, texel_m, seed))
+}
+
+fn cached_sea(texel_m: f64, seed: u64) -> Arc<MipTexture> {
+    cached_texture(TextureKey::Sea(texel_m.to_bits(), seed), || {
+        bake_sea(texel_m, seed)
+    })
+}
+
+/// The texels of a `width` × `height` image, row-major: bands of rows computed in parallel, each
+/// band's rows in order by `row(state, index, texels)` with a `state` of its own from `start`
+/// (a cache carried from row to row). Each texel depends only on its own position, so the
+/// result does not depend on the thread count.
+fn bake<S>(
+    width: usize,
+    height: usize,
+    start: impl Fn() -> S + Sync,
+    row: impl Fn(&mut S, usize, &mut [u32]) + Sync,
+) -> Vec<u32> {
+    // Bands long enough to carry the noise's coarse lattice columns, several per thread.
+    const BAND_ROWS: usize = 64;
+    let width = width.max(1);
     let mut texels = vec![0u32; width * height];
     texels
-        .par_chunks_mut(width.max(1))
+        .par_chunks_mut(width * BAND_ROWS)
         .enumerate()
-        .for_each(|(index, texels)| row(index, texels));
+        .for_each(|(band, rows)| {
+            let mut state = start();
+            for (k, texels) in rows.chunks_mut(width).enumerate() {
+                row(&mut state, band * BAND_ROWS + k, texels);
+            }
+        });
     texels
 }
 
@@ -1136,24 +1164,46 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
     let width = (layout.deck_size_m.y / texel_m).round().max(1.0) as usize;
     let height = (layout.deck_size_m.x / texel_m).round().max(1.0) as usize;
     let (half_x, half_y) = (0.5 * layout.deck_size_m.x, 0.5 * layout.deck_size_m.y);
-    let texels = bake(width, height, |row, texels| {
-        // Texel centre, deck frame: columns run to starboard, rows run aft.
+    // Texel centres, deck frame: columns run to starboard, rows run aft.
+    let ys: Vec<f64> = (0..width)
+        .map(|column| -half_y + (column as f64 + 0.5) * texel_m)
+        .collect();
+    // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that optical
+    // flow has texture at every height; broad stains on top.
+    let grain_noise = NoiseGrid::new(&ys, 0.64, 8, 0.8, seed, None);
+    let stain_noise = NoiseGrid::new(&ys, 3.0, 3, 0.5, seed.wrapping_add(101), None);
+    let start = || {
+        (
+            grain_noise.clone(),
+            stain_noise.clone(),
+            vec![0.0; width],
+            vec![0.0; width],
+        )
+    };
+    let painted = layout.painted_half_extent_m();
+    let texels = bake(width, height, start, |state, row, texels| {
+        let (grain_noise, stain_noise, grains, stains) = state;
         let x = half_x - (row as f64 + 0.5) * texel_m;
-        // Grain down to the texel (0.64 m / 2⁷ = 5 mm) with strong fine octaves, so that
-        // optical flow has texture at every height; broad stains on top.
-        let ys: Vec<f64> = (0..texels.len())
-            .map(|column| -half_y + (column as f64 + 0.5) * texel_m)
-            .collect();
-        let (mut grains, mut stains) = (vec![0.0; ys.len()], vec![0.0; ys.len()]);
-        NoiseRow::new(x, 0.64, 8, 0.8, seed, None).fill(&ys, &mut grains);
-        NoiseRow::new(x, 3.0, 3, 0.5, seed.wrapping_add(101), None).fill(&ys, &mut stains);
-        for (((texel, &y), &grain), &stain) in texels.iter_mut().zip(&ys).zip(&grains).zip(&stains)
+        grain_noise.fill_row(x, grains);
+        stain_noise.fill_row(x, stains);
+        for (((texel, &y), &grain), &stain) in
+            texels.iter_mut().zip(&ys).zip(&*grains).zip(&*stains)
         {
             // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
+            let samples = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
+                .map(|(dx, dy)| Vector2::new(x + dx * texel_m, y + dy * texel_m));
+            // Away from the target (nearly all of the deck) every sample is plain deck.
+            let plain = samples
+                .iter()
+                .all(|p| p.x.abs() >= painted.x || p.y.abs() >= painted.y);
             let mut colour = [0.0f64; 3];
-            for (dx, dy) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-                let p = Vector2::new(x + dx * texel_m, y + dy * texel_m);
-                let c = match layout.paint_at(&p) {
+            for p in &samples {
+                let paint = if plain {
+                    Paint::Deck
+                } else {
+                    layout.paint_at(p)
+                };
+                let c = match paint {
                     Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
                     Paint::Black => [0.05, 0.05, 0.05],
                     Paint::White => [0.93, 0.93, 0.91],
@@ -1180,17 +1230,37 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
 fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
     let size = 1024;
     let period = size as f64 * texel_m;
-    let texels = bake(size, size, |row, texels| {
+    let ys: Vec<f64> = (0..size).map(|column| column as f64 * texel_m).collect();
+    let swell_noise = NoiseGrid::new(
+        &ys,
+        period / 8.0,
+        6,
+        0.5,
+        seed.wrapping_add(7),
+        Some(period),
+    );
+    let ripple_noise = NoiseGrid::new(
+        &ys,
+        period / 64.0,
+        3,
+        0.7,
+        seed.wrapping_add(8),
+        Some(period),
+    );
+    let start = || {
+        (
+            swell_noise.clone(),
+            ripple_noise.clone(),
+            vec![0.0; size],
+            vec![0.0; size],
+        )
+    };
+    let texels = bake(size, size, start, |state, row, texels| {
+        let (swell_noise, ripple_noise, swells, ripples) = state;
         let x = row as f64 * texel_m;
-        let ys: Vec<f64> = (0..texels.len())
-            .map(|column| column as f64 * texel_m)
-            .collect();
-        let (mut swells, mut ripples) = (vec![0.0; ys.len()], vec![0.0; ys.len()]);
-        NoiseRow::new(x, period / 8.0, 6, 0.5, seed.wrapping_add(7), Some(period))
-            .fill(&ys, &mut swells);
-        NoiseRow::new(x, period / 64.0, 3, 0.7, seed.wrapping_add(8), Some(period))
-            .fill(&ys, &mut ripples);
-        for ((texel, &swell), &ripple) in texels.iter_mut().zip(&swells).zip(&ripples) {
+        swell_noise.fill_row(x, swells);
+        ripple_noise.fill_row(x, ripples);
+        for ((texel, &swell), &ripple) in texels.iter_mut().zip(&*swells).zip(&*ripples) {
             let v = 0.45 * swell + 0.55 * ripple;
             *texel = pack_rgb([
                 (0.03 + 0.10 * v) as f32,
@@ -1223,6 +1293,26 @@ mod tests {
                 ..RenderSettings::default()
             },
         )
+    }
+
+    #[test]
+    fn renderers_of_one_scene_share_their_textures_and_a_new_seed_bakes_its_own() {
+        let renderer = |seed| {
+            let intrinsics = PinholeIntrinsics::from_horizontal_fov(32, 24, 90f64.to_radians());
+            let model = CameraModel::new(intrinsics, BrownConrady::none()).unwrap();
+            let settings = RenderSettings {
+                seed,
+                sea_texel_m: 0.03,
+                ..RenderSettings::default()
+            };
+            let layout = TargetLayout::paper_with_square_side(0.9).unwrap();
+            Renderer::new(model, CameraMount::default(), &layout, settings)
+        };
+        let (first, again, other) = (renderer(77), renderer(77), renderer(78));
+        assert!(Arc::ptr_eq(&first.deck, &again.deck));
+        assert!(Arc::ptr_eq(&first.sea, &again.sea));
+        assert!(*first.deck != *other.deck);
+        assert!(*first.sea != *other.sea);
     }
 
     /// Over the sea beside the deck at `time_s`, flying north at `speed_mps`, pitching at

@@ -268,6 +268,20 @@ impl TargetLayout {
         ]
     }
 
+    /// Half the sides (m, along deck x and y) of a box centred on the target that holds all of
+    /// its paint, the red square and every marker with its white ring: [`paint_at`]
+    /// (Self::paint_at) gives `Deck` or `OffDeck` at every point outside it. Widened by a
+    /// hair, so that the promise holds through the rounding of the markers' own tests.
+    pub fn painted_half_extent_m(&self) -> Vector2<f64> {
+        let square = Vector2::repeat(0.5 * self.square_side_m);
+        let extent = self.markers.iter().fold(square, |extent, marker| {
+            let cell = marker.side_m / tag36h11::BORDER_CELLS as f64;
+            let half_total = 0.5 * cell * tag36h11::TOTAL_CELLS as f64;
+            extent.sup(&(marker.center_in_deck_m.abs() + Vector2::repeat(half_total)))
+        });
+        extent.map(|e| e * (1.0 + 1e-9) + 1e-9)
+    }
+
     /// What is painted at a deck point.
     pub fn paint_at(&self, point_in_deck_m: &Vector2<f64>) -> Paint {
         for (marker, pattern) in self.markers.iter().zip(&self.patterns) {
@@ -291,6 +305,52 @@ impl TargetLayout {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn no_paint_lies_outside_the_painted_extent() {
+        let cornered = TargetLayout::new(
+            1.0,
+            vec![FiducialMarker {
+                id: 7,
+                center_in_deck_m: Vector2::new(0.37, -0.37),
+                side_m: 0.2,
+            }],
+            Vector2::new(10.0, 6.0),
+        )
+        .unwrap();
+        let layouts = [
+            TargetLayout::paper_default(),
+            TargetLayout::paper_with_square_side(2.4).unwrap(),
+            cornered,
+        ];
+        for layout in layouts {
+            let extent = layout.painted_half_extent_m();
+            // The paint that reaches furthest along each axis.
+            let mut reach = Vector2::zeros();
+            // A 2 mm grid over a box 20 % larger than the extent.
+            let half = 1.2 * extent;
+            let n = (2.0 * half.max() / 0.002) as i64;
+            for i in 0..=n {
+                for j in 0..=n {
+                    let p = Vector2::new(
+                        -half.x + 2.0 * half.x * i as f64 / n as f64,
+                        -half.y + 2.0 * half.y * j as f64 / n as f64,
+                    );
+                    let plain = matches!(layout.paint_at(&p), Paint::Deck | Paint::OffDeck);
+                    let outside = p.x.abs() >= extent.x || p.y.abs() >= extent.y;
+                    assert!(plain || !outside, "paint at {p:?}, outside {extent:?}");
+                    if !plain {
+                        reach = reach.sup(&p.abs());
+                    }
+                }
+            }
+            // And the box is no larger than the paint (within the grid's step).
+            assert!(
+                (extent - reach).max() < 0.004,
+                "{extent:?} against {reach:?}"
+            );
+        }
+    }
 
     #[test]
     fn the_family_has_the_known_first_and_last_codes_and_hamming_distance() {

@@ -15,6 +15,8 @@
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 
+use rayon::prelude::*;
+
 #[cfg(test)]
 thread_local! {
     /// Set by tests to take the portable path on this thread, to compare it with the vector one.
@@ -89,22 +91,28 @@ impl Level {
     fn downsampled(&self) -> Level {
         // Round up, so an odd last row or column is kept (averaged with the edge it repeats).
         let (width, height) = ((self.width + 1) / 2, (self.height + 1) / 2);
-        let mut texels = Vec::with_capacity((width * height) as usize);
-        for y in 0..height {
-            for x in 0..width {
-                let mut sum = [0u32; 3];
-                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let sx = (2 * x + dx).min(self.width - 1);
-                    let sy = (2 * y + dy).min(self.height - 1);
-                    let t = unpack_rgb(self.texels[(sy * self.width + sx) as usize]);
-                    for c in 0..3 {
-                        sum[c] += u32::from(t[c]);
+        let mut texels = vec![0u32; (width * height) as usize];
+        // Rows in parallel: each texel depends on its own four alone.
+        texels
+            .par_chunks_mut(width as usize)
+            .enumerate()
+            .for_each(|(y, row)| {
+                let y = y as i32;
+                for (x, texel) in row.iter_mut().enumerate() {
+                    let x = x as i32;
+                    let mut sum = [0u32; 3];
+                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let sx = (2 * x + dx).min(self.width - 1);
+                        let sy = (2 * y + dy).min(self.height - 1);
+                        let t = unpack_rgb(self.texels[(sy * self.width + sx) as usize]);
+                        for c in 0..3 {
+                            sum[c] += u32::from(t[c]);
+                        }
                     }
+                    let [r, g, b] = sum.map(|s| (s + 2) / 4);
+                    *texel = r | g << 8 | b << 16;
                 }
-                let [r, g, b] = sum.map(|s| (s + 2) / 4);
-                texels.push(r | g << 8 | b << 16);
-            }
-        }
+            });
         Level {
             width,
             height,
