@@ -338,9 +338,11 @@ pub struct FrameMeasurement {
 
 #[derive(Default)]
 struct SecondHalf {
+    predicted: Vec<Point2<f32>>,
     tracked: Vec<Point2<f32>>,
     status: Vec<TrackStatus>,
     scratch: LkScratch,
+    pairs: Vec<BearingPair>,
 }
 
 struct PreviousFrame {
@@ -455,7 +457,8 @@ pub struct Perception {
     points: Vec<Point2<f32>>,
     tracked: Vec<Point2<f32>>,
     status: Vec<TrackStatus>,
-    /// Where each point is predicted in this frame (the tracks' starts).
+    /// Where each point of the first half is predicted in this frame (the tracks' starts; the
+    /// second half's are in `second_half`).
     predicted: Vec<Point2<f32>>,
     /// Buffers for the second half of the points, tracked on another thread.
     second_half: SecondHalf,
@@ -649,30 +652,38 @@ impl Perception {
                 square
             },
             || {
-                rgb_to_gray(frame, gray);
-                after.build(
-                    &GrayImageRef {
-                        width,
-                        height,
-                        pixels: gray,
+                // Two more tasks: the choice of points needs only the previous frame, and
+                // whichever thread is free first takes it (the square's when the markers are
+                // not looked for, this one's when they are).
+                let grid = &*grid;
+                rayon::join(
+                    || {
+                        rgb_to_gray(frame, gray);
+                        after.build(
+                            &GrayImageRef {
+                                width,
+                                height,
+                                pixels: gray,
+                            },
+                            config.lk.levels.max(2),
+                        );
                     },
-                    config.lk.levels.max(2),
+                    || match &previous {
+                        Some(previous) => select_points(
+                            &config.selection,
+                            grid,
+                            &previous.eta_in_body,
+                            match &previous.flow_region {
+                                FlowRegion::Annulus => None,
+                                FlowRegion::Deck { region, .. } => Some(region),
+                            },
+                            before,
+                            points,
+                            selection_scratch,
+                        ),
+                        None => points.clear(),
+                    },
                 );
-                match &previous {
-                    Some(previous) => select_points(
-                        &config.selection,
-                        grid,
-                        &previous.eta_in_body,
-                        match &previous.flow_region {
-                            FlowRegion::Annulus => None,
-                            FlowRegion::Deck { region, .. } => Some(region),
-                        },
-                        before,
-                        points,
-                        selection_scratch,
-                    ),
-                    None => points.clear(),
-                }
             },
         );
         let square = square.map_err(|e| VisionError::FrameBuffer {
@@ -746,81 +757,81 @@ impl Perception {
             }
             Some(previous) => {
                 let interval_s = t_s - previous.t_s;
-                predicted.clear();
-                if config.predict_tracks {
-                    predicted.extend(points.iter().map(|a| {
-                        predict_track(
-                            camera,
-                            mount,
-                            grid,
-                            a,
-                            &imu.gyro_mean_in_body_radps,
-                            // A W measured without derotation holds the rotation too,
-                            // which the gyro term already predicts.
-                            previous
-                                .flow_w_in_body_per_s
-                                .as_ref()
-                                .filter(|_| config.derotate),
-                            &eta,
-                            interval_s,
-                        )
-                    }));
-                }
-                let half = points.len() / 2;
-                let (first, second) = points.split_at(half);
-                let (first_start, second_start) = if predicted.is_empty() {
-                    (None, None)
-                } else {
-                    let (a, b) = predicted.split_at(half);
-                    (Some(a), Some(b))
+                // A W measured without derotation holds the rotation too, which the gyro term
+                // already predicts.
+                let previous_flow = previous
+                    .flow_w_in_body_per_s
+                    .as_ref()
+                    .filter(|_| config.derotate);
+                let grid = &*grid;
+                // One half of the points: each track started where it is predicted, tracked,
+                // and its bearings in the two frames paired.
+                let track_half = |points: &[Point2<f32>],
+                                  predicted: &mut Vec<Point2<f32>>,
+                                  tracked: &mut Vec<Point2<f32>>,
+                                  status: &mut Vec<TrackStatus>,
+                                  scratch: &mut LkScratch,
+                                  pairs: &mut Vec<BearingPair>| {
+                    predicted.clear();
+                    if config.predict_tracks {
+                        predicted.extend(points.iter().map(|a| {
+                            predict_track(
+                                camera,
+                                mount,
+                                grid,
+                                a,
+                                &imu.gyro_mean_in_body_radps,
+                                previous_flow,
+                                &eta,
+                                interval_s,
+                            )
+                        }));
+                    }
+                    let starts = (!predicted.is_empty()).then_some(&predicted[..]);
+                    track(
+                        &config.lk, before, after, points, starts, tracked, status, scratch,
+                    );
+                    pairs.clear();
+                    for ((a, b), s) in points.iter().zip(tracked.iter()).zip(status.iter()) {
+                        if *s != TrackStatus::Tracked {
+                            continue;
+                        }
+                        let earlier = bearing_in_body(camera, mount, Some(grid), a);
+                        let current = bearing_in_body(camera, mount, None, b);
+                        if let (Some(earlier), Some(current)) = (earlier, current) {
+                            pairs.push(BearingPair {
+                                previous: previous
+                                    .row_times
+                                    .to_frame_time(&earlier, f64::from(a.y)),
+                                current: row_times.to_frame_time(&current, f64::from(b.y)),
+                            });
+                        }
+                    }
                 };
+                let (first, second) = points.split_at(points.len() / 2);
                 let SecondHalf {
+                    predicted: predicted_second,
                     tracked: tracked_second,
                     status: status_second,
                     scratch: scratch_second,
+                    pairs: pairs_second,
                 } = second_half;
                 rayon::join(
+                    || track_half(first, predicted, tracked, status, lk_scratch, pairs),
                     || {
-                        track(
-                            &config.lk,
-                            before,
-                            after,
-                            first,
-                            first_start,
-                            tracked,
-                            status,
-                            lk_scratch,
-                        )
-                    },
-                    || {
-                        track(
-                            &config.lk,
-                            before,
-                            after,
+                        track_half(
                             second,
-                            second_start,
+                            predicted_second,
                             tracked_second,
                             status_second,
                             scratch_second,
+                            pairs_second,
                         )
                     },
                 );
                 tracked.extend_from_slice(tracked_second);
                 status.extend_from_slice(status_second);
-                pairs.clear();
-                for ((a, b), s) in points.iter().zip(tracked.iter()).zip(status.iter()) {
-                    if *s != TrackStatus::Tracked {
-                        continue;
-                    }
-                    let earlier = bearing_in_body(camera, mount, Some(grid), a);
-                    let current = bearing_in_body(camera, mount, None, b);
-                    if let (Some(earlier), Some(current)) = (earlier, current) {
-                        pairs.push(BearingPair {
-                            previous: previous.row_times.to_frame_time(&earlier, f64::from(a.y)),
-                            current: row_times.to_frame_time(&current, f64::from(b.y)),
-                        });
-                    }
-                }
+                pairs.extend_from_slice(pairs_second);
                 points_tracked = pairs.len();
                 let context = FlowContext {
                     interval_s,
