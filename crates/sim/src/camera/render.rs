@@ -897,31 +897,37 @@ impl Renderer {
             ((255.0 * self.settings.noise_std) as f32 / NOISE_TABLE_SCALE * 256.0).round() as i32;
         let table: &[i8] = &NOISE_TABLE;
         // A run of pixels: unpacked, then (unless the sensor is plain) gain and noise on every
-        // value, in straight integer loops the compiler vectorises.
+        // value, in straight integer loops the compiler vectorises (for the widest vectors: the
+        // closure is not inlined into the shading loop, which is).
         let sensor = |bytes: &mut [u8], first_value: usize, colours: &[u32]| {
-            for (pixel, &colour) in bytes.chunks_exact_mut(3).zip(colours) {
-                pixel.copy_from_slice(&unpack_rgb(colour));
-            }
-            if plain {
-                return;
-            }
-            let start = (offset + first_value) & (table.len() - 1);
-            let expose = |value: &mut u8, noise: i8| {
-                let v = i32::from(*value) * gain_q8 + i32::from(noise) * noise_q8 + 128;
-                *value = (v >> 8).clamp(0, 255) as u8;
-            };
-            match table.get(start..start + bytes.len()) {
-                Some(noise) => {
-                    for (value, &noise) in bytes.iter_mut().zip(noise) {
-                        expose(value, noise);
+            with_wide_vectors(
+                #[inline(always)]
+                || {
+                    for (pixel, &colour) in bytes.chunks_exact_mut(3).zip(colours) {
+                        pixel.copy_from_slice(&unpack_rgb(colour));
                     }
-                }
-                None => {
-                    for (k, value) in bytes.iter_mut().enumerate() {
-                        expose(value, table[(start + k) & (table.len() - 1)]);
+                    if plain {
+                        return;
                     }
-                }
-            }
+                    let start = (offset + first_value) & (table.len() - 1);
+                    let expose = |value: &mut u8, noise: i8| {
+                        let v = i32::from(*value) * gain_q8 + i32::from(noise) * noise_q8 + 128;
+                        *value = (v >> 8).clamp(0, 255) as u8;
+                    };
+                    match table.get(start..start + bytes.len()) {
+                        Some(noise) => {
+                            for (value, &noise) in bytes.iter_mut().zip(noise) {
+                                expose(value, noise);
+                            }
+                        }
+                        None => {
+                            for (k, value) in bytes.iter_mut().enumerate() {
+                                expose(value, table[(start + k) & (table.len() - 1)]);
+                            }
+                        }
+                    }
+                },
+            )
         };
         if effects_in_pass {
             self.shade_bands::<true>(&frame, buffer, sensor);
