@@ -573,7 +573,7 @@ impl Perception {
             markers_found,
             landmarks,
         } = self;
-        let (camera, mount, config) = (&*camera, &*mount, &*config);
+        let (camera, mount, config, grid) = (&*camera, &*mount, &*config, &*grid);
         let [first_pyramid, second_pyramid] = pyramids;
         let (before, after) = if *current == 0 {
             (&*first_pyramid, second_pyramid)
@@ -655,7 +655,6 @@ impl Perception {
                 // Two more tasks: the choice of points needs only the previous frame, and
                 // whichever thread is free first takes it (the square's when the markers are
                 // not looked for, this one's when they are).
-                let grid = &*grid;
                 rayon::join(
                     || {
                         rgb_to_gray(frame, gray);
@@ -763,7 +762,6 @@ impl Perception {
                     .flow_w_in_body_per_s
                     .as_ref()
                     .filter(|_| config.derotate);
-                let grid = &*grid;
                 // One half of the points: each track started where it is predicted, tracked,
                 // and its bearings in the two frames paired.
                 let track_half = |points: &[Point2<f32>],

@@ -17,6 +17,12 @@ fn lattice(x: i64, y: i64, seed: u64) -> f64 {
     (h >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// Smootherstep: C² across cells, so gradients (what optical flow tracks) have no creases.
+#[inline(always)]
+fn fade(t: f64) -> f64 {
+    t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+}
+
 // `value_noise` and `fractal_noise` are the definition, point by point; the textures are baked
 // with `NoiseRow`, which the tests hold to them bit for bit.
 
@@ -26,8 +32,6 @@ fn lattice(x: i64, y: i64, seed: u64) -> f64 {
 pub fn value_noise(x: f64, y: f64, seed: u64, period: Option<i64>) -> f64 {
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
-    // Smootherstep: C² across cells, so gradients (what optical flow tracks) have no creases.
-    let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
     let (sx, sy) = (fade(fx), fade(fy));
     let (xi, yi) = (x0 as i64, y0 as i64);
     let at = |dx: i64, dy: i64| {
@@ -144,7 +148,6 @@ impl NoiseGrid {
         seed: u64,
         period_m: Option<f64>,
     ) -> Self {
-        let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
         let (mut norm, mut amplitude, mut frequency) = (0.0, 1.0, 1.0 / cell_m);
         let mut grids = Vec::with_capacity(octaves as usize);
         for octave in 0..octaves {
@@ -185,7 +188,6 @@ impl NoiseGrid {
 
     /// The noise at every `(x_m, ys[j])` into `out[j]` (as many as the shorter of the two).
     pub fn fill_row(&mut self, x_m: f64, out: &mut [f64]) {
-        let fade = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
         out.fill(0.0);
         for o in &mut self.octaves {
             let x = x_m * o.frequency;
