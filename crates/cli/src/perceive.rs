@@ -409,7 +409,8 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
         let after = input.calibrations.partition_point(|(t, _)| *t <= stamp_ns);
         &input.calibrations[after.saturating_sub(1)].1
     };
-    for (stamp_ns, place) in input.frame_times() {
+    let frame_times = input.frame_times();
+    for &(stamp_ns, ref place) in &frame_times {
         if stamp_ns < first || stamp_ns > last {
             return Err(input_error(anyhow!(
                 "{place}: frame time {} s is outside the IMU's {} .. {} s ({})",
@@ -465,7 +466,7 @@ fn perceive_recording(args: &PerceiveArgs) -> anyhow::Result<bool> {
             deckland_core::LEVEL_DECK_NORMAL_IN_WORLD,
         ))
     };
-    let first_stamp_ns = input.frame_times().first().map_or(0, |(t, _)| *t);
+    let first_stamp_ns = frame_times.first().map_or(0, |(t, _)| *t);
     let mut calibration = calibration_at(first_stamp_ns).clone();
     let mut front_end = front_end_for(&calibration)?;
     let frame_count = input.frame_count();

@@ -366,43 +366,6 @@ fn land_with_frames_writes_one_png_per_camera_frame() {
     );
 }
 
-/// A 0.5 s recording of the default scenario at 320 × 240.
-fn recording(dir: &Path) -> std::path::PathBuf {
-    let out = dir.join("rec");
-    let output = deckland(&[
-        "land",
-        "default",
-        "--no-plots",
-        "--frames",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "duration_s=0.5",
-        "--set",
-        "camera.width_px=320",
-        "--set",
-        "camera.height_px=240",
-        "--set",
-        "initial.height_m=3",
-    ]);
-    assert_eq!(output.status.code(), Some(3), "{}", stderr(&output));
-    out
-}
-
-/// Asserts that `output` is a refusal (exit 2) whose message holds each of `expected`, and that
-/// `out` was not written.
-fn assert_refused(output: &Output, expected: &[&str], out: &Path) {
-    assert_eq!(output.status.code(), Some(2), "{}", stderr(output));
-    for e in expected {
-        assert!(
-            stderr(output).contains(e),
-            "`{e}` not in: {}",
-            stderr(output)
-        );
-    }
-    assert!(!out.exists(), "nothing is written on bad input");
-}
-
 fn perceive(rec: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "perceive".to_string(),
@@ -461,7 +424,8 @@ fn perceive_rejects_bad_recordings_naming_the_file_and_line() {
     let out = dir.path().join("never.csv");
     let check = |expected: &[&str]| {
         let output = perceive(&rec, &["--out", out.to_str().unwrap()]);
-        assert_refused(&output, expected, &out);
+        assert_bad_input(&output, expected);
+        assert!(!out.exists(), "nothing is written on bad input");
     };
     // A malformed frame row, a missing image, times that do not increase.
     std::fs::write(
@@ -617,7 +581,8 @@ fn perceive_bag_refuses_unusable_bags_naming_the_topic_and_message() {
         let mut args = vec!["perceive", "--bag", bag.to_str().unwrap(), "--out"];
         args.push(out.to_str().unwrap());
         args.extend_from_slice(extra);
-        assert_refused(&deckland(&args), expected, &out);
+        assert_bad_input(&deckland(&args), expected);
+        assert!(!out.exists(), "nothing is written on bad input");
     };
     // The small bag's 4 × 3 image against its 640 × 480 CameraInfo.
     check(

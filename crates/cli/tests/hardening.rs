@@ -15,50 +15,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use common::{deckland, read_summary, stderr};
-
-fn assert_no_panic(output: &Output) {
-    let text = stderr(output);
-    assert!(
-        !text.contains("panicked") && output.status.code() != Some(101),
-        "panicked: {text}"
-    );
-}
-
-fn assert_bad_input(output: &Output, expected: &[&str]) {
-    assert_no_panic(output);
-    assert_eq!(output.status.code(), Some(2), "{}", stderr(output));
-    for e in expected {
-        assert!(
-            stderr(output).contains(e),
-            "`{e}` not in: {}",
-            stderr(output)
-        );
-    }
-}
-
-/// A 0.5 s recording of the default scenario at 320 × 240, in `dir/rec`.
-fn recording(dir: &Path) -> PathBuf {
-    let out = dir.join("rec");
-    let output = deckland(&[
-        "land",
-        "default",
-        "--no-plots",
-        "--frames",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "duration_s=0.5",
-        "--set",
-        "camera.width_px=320",
-        "--set",
-        "camera.height_px=240",
-        "--set",
-        "initial.height_m=3",
-    ]);
-    assert_eq!(output.status.code(), Some(3), "{}", stderr(&output));
-    out
-}
+use common::{assert_bad_input, assert_no_panic, deckland, read_summary, recording, stderr};
 
 fn perceive_parts(rec: &Path, imu: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
