@@ -206,11 +206,7 @@ fn region<'a>(
 /// Whether the AVX2 kernels run (the CPU has AVX2, and tests have not switched them off).
 #[cfg(target_arch = "x86_64")]
 fn use_vector_kernels() -> bool {
-    #[cfg(test)]
-    if tests::PORTABLE_ONLY.get() {
-        return false;
-    }
-    crate::lk_avx2::available()
+    crate::simd::widest() >= crate::simd::Vectors::Avx2
 }
 
 /// Scharr gradients (grey levels per pixel) of the `side × stride` window whose samples, with a
@@ -583,11 +579,7 @@ fn track_one_way(
 mod tests {
     use super::*;
     use crate::image::GrayImageRef;
-
-    thread_local! {
-        /// Set to take the portable loops on this thread, to compare them with the AVX2 ones.
-        pub(super) static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-    }
+    use crate::simd::{Vectors, with_vectors_up_to};
 
     /// A smooth textured image, shifted by `(du, dv)`: pixel (u, v) shows f(u − du, v − dv).
     fn textured(width: usize, height: usize, du: f64, dv: f64) -> Vec<u8> {
@@ -672,16 +664,17 @@ mod tests {
             .map(|k| Point2::new(3.0 + 3.9 * k as f32, 2.0 + 2.9 * k as f32))
             .chain((0..30).map(|k| Point2::new(12.0 + 4.0 * k as f32, 8.0 + 4.0 * (k % 25) as f32)))
             .collect();
-        let run = |portable: bool| {
-            PORTABLE_ONLY.set(portable);
-            let (tracked, status) =
-                track_points(&LkParams::default(), &before, &after, &points, None);
-            PORTABLE_ONLY.set(false);
-            (tracked, status)
+        let run = |cap: Vectors| {
+            with_vectors_up_to(cap, || {
+                track_points(&LkParams::default(), &before, &after, &points, None)
+            })
         };
-        let (vector, portable) = (run(false), run(true));
-        assert_eq!(vector.1, portable.1);
-        assert!(vector.0 == portable.0, "the two paths differ");
+        let vector = run(Vectors::Avx512);
+        for cap in [Vectors::Avx2, Vectors::Portable] {
+            let capped = run(cap);
+            assert_eq!(vector.1, capped.1);
+            assert!(vector.0 == capped.0, "the {cap:?} path differs");
+        }
         assert!(
             vector
                 .1

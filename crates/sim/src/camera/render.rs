@@ -13,9 +13,8 @@ use super::effects::{
     CameraEffects, NOISE_TABLE, NOISE_TABLE_SCALE, ViewTrack, noise_offset, noise_sample,
 };
 use super::noise::NoiseGrid;
-use super::texture::{
-    Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb, with_wide_vectors,
-};
+use super::texture::{Addressing, MipTexture, blend_packed, fast_log2, pack_rgb, unpack_rgb};
+use deckland_vision::simd::with_wide_vectors;
 
 /// The share of the squared motion over the exposure added to a pixel's squared footprint:
 /// a mip level's filter is wider than a box of its texel's size, so a box of the motion's
@@ -1283,6 +1282,7 @@ mod tests {
     use super::super::effects::SunGlint;
     use super::*;
     use deckland_vision::camera::{BrownConrady, PinholeIntrinsics};
+    use deckland_vision::simd::{Vectors, with_vectors_up_to};
 
     /// A 160 × 120 camera looking straight down from 6 m over a level sea 2 m below the deck.
     fn sea_renderer(effects: CameraEffects, noise_std: f64) -> Renderer {
@@ -1549,11 +1549,11 @@ mod tests {
         };
         let mut vector = RgbImage::new(1, 1);
         renderer.render_rgb(&[view], 0, &mut vector);
-        super::super::texture::PORTABLE_ONLY.set(true);
-        let mut portable = RgbImage::new(1, 1);
-        renderer.render_rgb(&[view], 0, &mut portable);
-        super::super::texture::PORTABLE_ONLY.set(false);
-        assert!(vector.as_raw() == portable.as_raw(), "the two paths differ");
+        for cap in [Vectors::Avx2, Vectors::Portable] {
+            let mut capped = RgbImage::new(1, 1);
+            with_vectors_up_to(cap, || renderer.render_rgb(&[view], 0, &mut capped));
+            assert!(vector.as_raw() == capped.as_raw(), "the {cap:?} path differs");
+        }
         // Bands on rayon's threads give the same frame, on two threads and on one.
         for threads in [2, 1] {
             let pool = rayon::ThreadPoolBuilder::new()

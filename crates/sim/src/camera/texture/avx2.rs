@@ -26,13 +26,10 @@ use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, 
 // The level table's in-register lookup reads sixteen entries.
 const _: () = assert!(MAX_LEVELS >= 16);
 
-/// Whether this CPU can run the kernel (the answer is cached by the standard library).
+/// Whether this CPU can run the kernel, and tests have not capped the vector width below it
+/// (`deckland_vision::simd::with_vectors_up_to`).
 pub(super) fn available() -> bool {
-    #[cfg(test)]
-    if super::PORTABLE_ONLY.get() {
-        return false;
-    }
-    std::arch::is_x86_feature_detected!("avx2")
+    deckland_vision::simd::widest() >= deckland_vision::simd::Vectors::Avx2
 }
 
 /// Samples `out.len()` lanes, eight at a time; the scalar path takes a remainder of under eight.

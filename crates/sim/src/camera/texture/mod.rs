@@ -10,29 +10,15 @@
 //! (`0x00BB00RR` and `0x00AA00GG` lanes), with coordinates and weights in 1/256 of a texel and
 //! of a level: no float↔int round trips and no library calls on the per-pixel path. All levels
 //! live in one buffer with per-level tables, and every lookup is branch-free, so batches of
-//! samples run eight at a time on AVX2 (`avx2`) with exactly the scalar results.
+//! samples run sixteen at a time on AVX-512 (`avx512`) or eight on AVX2 (`avx2`), with exactly the
+//! scalar results.
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 
 use rayon::prelude::*;
-
-#[cfg(test)]
-thread_local! {
-    /// Set by tests to take the portable path on this thread, to compare it with the vector one.
-    pub(super) static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Runs `f` compiled for the widest vector unit the CPU has (`deckland_vision::simd`), or as
-/// is when tests ask for the portable path.
-#[inline(always)]
-pub(super) fn with_wide_vectors<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(test)]
-    if PORTABLE_ONLY.get() {
-        return f();
-    }
-    deckland_vision::simd::with_wide_vectors(f)
-}
 
 /// How coordinates outside the texture are treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -260,6 +246,14 @@ impl MipTexture {
     /// as the shortest of the four slices.
     pub fn sample_batch(&self, u: &[f32], v: &[f32], lod: &[f32], out: &mut [u32]) {
         #[cfg(target_arch = "x86_64")]
+        if avx512::available() {
+            match self.addressing {
+                Addressing::Wrap => avx512::sample_batch::<true>(self, u, v, lod, out),
+                Addressing::Clamp => avx512::sample_batch::<false>(self, u, v, lod, out),
+            }
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
         if avx2::available() {
             match self.addressing {
                 Addressing::Wrap => avx2::sample_batch::<true>(self, u, v, lod, out),
@@ -296,6 +290,7 @@ pub fn fast_log2(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use deckland_vision::simd::{Vectors, with_vectors_up_to};
 
     const WHITE: u32 = 0x00ff_ffff;
 
@@ -458,9 +453,11 @@ mod tests {
             let singles: Vec<u32> = (0..count)
                 .map(|k| texture.sample(u[k], v[k], lod[k]))
                 .collect();
-            let mut batch = vec![0; count];
-            texture.sample_batch(&u, &v, &lod, &mut batch);
-            assert_eq!(batch, singles, "vector path");
+            for cap in [Vectors::Avx512, Vectors::Avx2, Vectors::Portable] {
+                let mut batch = vec![0; count];
+                with_vectors_up_to(cap, || texture.sample_batch(&u, &v, &lod, &mut batch));
+                assert_eq!(batch, singles, "{cap:?} path");
+            }
             let mut portable = vec![0; count];
             texture.sample_batch_scalar(&u, &v, &lod, &mut portable);
             assert_eq!(portable, singles, "portable path");

@@ -1,0 +1,255 @@
+//! Trilinear sampling of sixteen lanes at once with AVX-512, where the CPU has it.
+//!
+//! The AVX2 kernel (`avx2`) at twice the width: the same integer arithmetic lane for lane, so
+//! the two, and the scalar [`MipTexture::trilinear`], give identical texels (a test holds all
+//! three to it). Two things change with the width: a 16-entry level table is one register
+//! permute, and whether any lane blends two levels is one mask test.
+//!
+//! `unsafe` here for the same reasons as in `avx2`: the intrinsics need AVX-512 F and BW, which
+//! [`available`] checks at run time (through `deckland_vision::simd`, whose AVX-512 has them), and the gathers read memory through raw pointers, every
+//! index in bounds by construction (see [`Kernel::bilinear`]).
+
+#![allow(unsafe_code)]
+
+use std::arch::x86_64::{
+    __m512, __m512i, _mm512_add_epi16, _mm512_add_epi32, _mm512_and_si512, _mm512_cvttps_epi32,
+    _mm512_i32gather_epi32, _mm512_loadu_ps, _mm512_loadu_si512, _mm512_max_epi32, _mm512_max_ps,
+    _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi16, _mm512_mullo_epi32,
+    _mm512_or_si512, _mm512_permutexvar_epi32, _mm512_set1_epi32, _mm512_set1_ps,
+    _mm512_slli_epi32, _mm512_srai_epi32, _mm512_srav_epi32, _mm512_srli_epi16,
+    _mm512_srli_epi32, _mm512_srlv_epi32, _mm512_storeu_si512, _mm512_sub_epi32,
+    _mm512_test_epi32_mask,
+};
+
+use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
+
+/// Lanes of a vector.
+const LANES: usize = 16;
+
+// The level table's in-register lookup reads sixteen entries.
+const _: () = assert!(MAX_LEVELS >= LANES);
+
+/// Whether this CPU can run the kernel, and tests have not capped the vector width below it.
+pub(super) fn available() -> bool {
+    deckland_vision::simd::widest() >= deckland_vision::simd::Vectors::Avx512
+}
+
+/// Samples `out.len()` lanes, sixteen at a time; the AVX2 kernel takes a remainder of under
+/// sixteen. The input slices must be at least as long as `out`.
+pub(super) fn sample_batch<const WRAP: bool>(
+    texture: &MipTexture,
+    u: &[f32],
+    v: &[f32],
+    lod: &[f32],
+    out: &mut [u32],
+) {
+    assert!(available(), "AVX-512 kernel called on a CPU without AVX-512");
+    // SAFETY: AVX-512 F and BW are present (checked above).
+    let whole = unsafe { sample_batch_avx512::<WRAP>(texture, u, v, lod, out) };
+    let rest = whole..out.len();
+    if !rest.is_empty() {
+        // AVX-512 F implies AVX2.
+        super::avx2::sample_batch::<WRAP>(
+            texture,
+            &u[rest.clone()],
+            &v[rest.clone()],
+            &lod[rest.clone()],
+            &mut out[rest],
+        );
+    }
+}
+
+/// Samples the whole groups of sixteen lanes; returns how many lanes it did.
+#[target_feature(enable = "avx512f,avx512bw")]
+fn sample_batch_avx512<const WRAP: bool>(
+    texture: &MipTexture,
+    u: &[f32],
+    v: &[f32],
+    lod: &[f32],
+    out: &mut [u32],
+) -> usize {
+    let n = out.len().min(u.len()).min(v.len()).min(lod.len());
+    let kernel = Kernel::<WRAP>::new(texture);
+    let whole = n - n % LANES;
+    for start in (0..whole).step_by(LANES) {
+        let lanes = start..start + LANES;
+        // SAFETY: each slice holds the sixteen floats of `lanes` (start + 16 ≤ n ≤ its length).
+        let (u16, v16, lod16) = unsafe {
+            (
+                _mm512_loadu_ps(u[lanes.clone()].as_ptr()),
+                _mm512_loadu_ps(v[lanes.clone()].as_ptr()),
+                _mm512_loadu_ps(lod[lanes.clone()].as_ptr()),
+            )
+        };
+        let texels = kernel.trilinear(u16, v16, lod16);
+        // SAFETY: `out[lanes]` holds sixteen u32, the 64 bytes stored.
+        unsafe { _mm512_storeu_si512(out[lanes].as_mut_ptr().cast::<__m512i>(), texels) };
+    }
+    whole
+}
+
+/// The texture's tables, as pointers for the gathers.
+struct Kernel<'a, const WRAP: bool> {
+    texture: &'a MipTexture,
+}
+
+impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
+    fn new(texture: &'a MipTexture) -> Self {
+        // The gathers take i32 indices: the buffer must be addressable by them.
+        assert!(texture.texels.len() <= i32::MAX as usize);
+        Self { texture }
+    }
+
+    /// One level's table entry for each lane's `level` (each in 0..=top_level, and so in
+    /// 0..MAX_LEVELS).
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn table(table: &[i32; MAX_LEVELS], top_level: usize, level: __m512i) -> __m512i {
+        if top_level < LANES {
+            // Sixteen entries cover every level: one in-register permute.
+            // SAFETY: the table holds MAX_LEVELS ≥ 16 entries; the load reads sixteen.
+            let entries = unsafe { _mm512_loadu_si512(table.as_ptr().cast::<__m512i>()) };
+            return _mm512_permutexvar_epi32(level, entries);
+        }
+        // SAFETY: every lane of `level` is in 0..MAX_LEVELS (the callers clamp it), the table's
+        // length.
+        unsafe { _mm512_i32gather_epi32::<4>(level, table.as_ptr()) }
+    }
+
+    /// Per 16-bit lane `a + (b − a) · w/256` of packed texels, `w` in [0, 256] per 32-bit lane.
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn lerp(a: __m512i, b: __m512i, w: __m512i) -> __m512i {
+        let low = _mm512_set1_epi32(0x00ff_00ff);
+        let half = _mm512_set1_epi32(0x0080_0080);
+        // The weight in both 16-bit halves of each lane.
+        let w = _mm512_or_si512(w, _mm512_slli_epi32::<16>(w));
+        let inverse = _mm512_sub_epi32(_mm512_set1_epi32(0x0100_0100), w);
+        let mix = |a: __m512i, b: __m512i| {
+            let sum = _mm512_add_epi16(
+                _mm512_add_epi16(_mm512_mullo_epi16(a, inverse), _mm512_mullo_epi16(b, w)),
+                half,
+            );
+            _mm512_srli_epi16::<8>(sum)
+        };
+        let red_blue = mix(_mm512_and_si512(a, low), _mm512_and_si512(b, low));
+        let green_alpha = mix(
+            _mm512_and_si512(_mm512_srli_epi32::<8>(a), low),
+            _mm512_and_si512(_mm512_srli_epi32::<8>(b), low),
+        );
+        _mm512_or_si512(red_blue, _mm512_slli_epi32::<8>(green_alpha))
+    }
+
+    /// A level's size for each lane's `level`: ⌈finest / 2^level⌉ = ((finest − 1) >> level) + 1.
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn level_size(finest: i32, level: __m512i) -> __m512i {
+        let one = _mm512_set1_epi32(1);
+        _mm512_add_epi32(_mm512_srlv_epi32(_mm512_set1_epi32(finest - 1), level), one)
+    }
+
+    /// Bilinear samples at finest-level coordinates in 1/256 texel, of the level whose size
+    /// and buffer offset each lane gives.
+    ///
+    /// Bounds: with `x0, x1` in `0..width` and `y0, y1` in `0..height` (clamped, or masked for
+    /// wrapped power-of-two sizes), the index `offset + y · width + x` lies inside the level,
+    /// which lies inside the buffer.
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn bilinear(
+        &self,
+        level: __m512i,
+        (width, height, offset): (__m512i, __m512i, __m512i),
+        x: __m512i,
+        y: __m512i,
+    ) -> __m512i {
+        let one = _mm512_set1_epi32(1);
+        let centre = _mm512_set1_epi32(ONE / 2);
+        let mask = _mm512_set1_epi32(ONE - 1);
+        let x = _mm512_sub_epi32(_mm512_srav_epi32(x, level), centre);
+        let y = _mm512_sub_epi32(_mm512_srav_epi32(y, level), centre);
+        let (xi, yi) = (
+            _mm512_srai_epi32::<FRACTION_BITS>(x),
+            _mm512_srai_epi32::<FRACTION_BITS>(y),
+        );
+        let (fx, fy) = (_mm512_and_si512(x, mask), _mm512_and_si512(y, mask));
+        let (x1, y1) = (_mm512_add_epi32(xi, one), _mm512_add_epi32(yi, one));
+        let (last_x, last_y) = (_mm512_sub_epi32(width, one), _mm512_sub_epi32(height, one));
+        let fit = |v: __m512i, last: __m512i| {
+            if WRAP {
+                _mm512_and_si512(v, last)
+            } else {
+                _mm512_min_epi32(_mm512_max_epi32(v, _mm512_set1_epi32(0)), last)
+            }
+        };
+        let (x0, x1, y0, y1) = (
+            fit(xi, last_x),
+            fit(x1, last_x),
+            fit(yi, last_y),
+            fit(y1, last_y),
+        );
+        let row0 = _mm512_add_epi32(offset, _mm512_mullo_epi32(y0, width));
+        let row1 = _mm512_add_epi32(offset, _mm512_mullo_epi32(y1, width));
+        let base = self.texture.texels.as_ptr().cast::<i32>();
+        // SAFETY: every index is inside `texels` (see above), which the gathers read as i32.
+        let (a, b, c, d) = unsafe {
+            (
+                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row0, x0), base),
+                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row0, x1), base),
+                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row1, x0), base),
+                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row1, x1), base),
+            )
+        };
+        Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
+    }
+
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn trilinear(&self, u: __m512, v: __m512, lod: __m512) -> __m512i {
+        let scale = _mm512_set1_ps(ONE as f32);
+        let fixed = |c: __m512, limit: f32| {
+            let c = _mm512_mul_ps(c, scale);
+            let c = _mm512_min_ps(
+                _mm512_max_ps(c, _mm512_set1_ps(-limit)),
+                _mm512_set1_ps(limit),
+            );
+            _mm512_cvttps_epi32(c)
+        };
+        let (x, y) = (
+            fixed(u, COORDINATE_LIMIT as f32),
+            fixed(v, COORDINATE_LIMIT as f32),
+        );
+        let t = self.texture;
+        let top = _mm512_set1_epi32((t.top_level as i32) << FRACTION_BITS);
+        let lod = _mm512_min_epi32(
+            _mm512_max_epi32(fixed(lod, LOD_LIMIT as f32), _mm512_set1_epi32(0)),
+            top,
+        );
+        let level = _mm512_srai_epi32::<FRACTION_BITS>(lod);
+        let blend = _mm512_and_si512(lod, _mm512_set1_epi32(ONE - 1));
+        // Sizes from the level number; offsets from the table for the finer level, and for the
+        // coarser one by stepping over the finer (held at the top, which the top repeats).
+        let coarser_level = _mm512_add_epi32(level, _mm512_set1_epi32(1));
+        let (width, height) = (
+            Self::level_size(t.width[0], level),
+            Self::level_size(t.height[0], level),
+        );
+        let offset = Self::table(&t.offset, t.top_level, level);
+        let coarser_offset = _mm512_min_epi32(
+            _mm512_add_epi32(offset, _mm512_mullo_epi32(width, height)),
+            _mm512_set1_epi32(t.offset[t.top_level]),
+        );
+        let finer = self.bilinear(level, (width, height, offset), x, y);
+        // Magnified texture or the top level: every blend is 0, and the lerp would return
+        // `finer` exactly; skip the coarser level's gathers.
+        if _mm512_test_epi32_mask(blend, blend) == 0 {
+            return finer;
+        }
+        let coarser = self.bilinear(
+            coarser_level,
+            (
+                Self::level_size(t.width[0], coarser_level),
+                Self::level_size(t.height[0], coarser_level),
+                coarser_offset,
+            ),
+            x,
+            y,
+        );
+        Self::lerp(finer, coarser, blend)
+    }
+}
