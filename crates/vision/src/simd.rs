@@ -130,7 +130,10 @@ mod tests {
         for cap in [Vectors::Portable, Vectors::Avx2] {
             let capped = with_vectors_up_to(cap, run);
             assert!(
-                capped.iter().zip(&widest).all(|(a, b)| a.to_bits() == b.to_bits()),
+                capped
+                    .iter()
+                    .zip(&widest)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
                 "{cap:?} differs"
             );
         }

@@ -1552,7 +1552,10 @@ mod tests {
         for cap in [Vectors::Avx2, Vectors::Portable] {
             let mut capped = RgbImage::new(1, 1);
             with_vectors_up_to(cap, || renderer.render_rgb(&[view], 0, &mut capped));
-            assert!(vector.as_raw() == capped.as_raw(), "the {cap:?} path differs");
+            assert!(
+                vector.as_raw() == capped.as_raw(),
+                "the {cap:?} path differs"
+            );
         }
         // Bands on rayon's threads give the same frame, on two threads and on one.
         for threads in [2, 1] {

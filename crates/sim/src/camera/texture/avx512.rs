@@ -12,13 +12,13 @@
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::{
-    __m512, __m512i, _mm512_add_epi16, _mm512_add_epi32, _mm512_and_si512, _mm512_cvttps_epi32,
-    _mm512_i32gather_epi32, _mm512_loadu_ps, _mm512_loadu_si512, _mm512_max_epi32, _mm512_max_ps,
+    __m512, __m512i, __mmask16, _mm512_add_epi16, _mm512_add_epi32, _mm512_and_si512,
+    _mm512_cvttps_epi32, _mm512_i32gather_epi32, _mm512_loadu_ps, _mm512_loadu_si512,
+    _mm512_mask_storeu_epi32, _mm512_maskz_loadu_ps, _mm512_max_epi32, _mm512_max_ps,
     _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi16, _mm512_mullo_epi32,
     _mm512_or_si512, _mm512_permutexvar_epi32, _mm512_set1_epi32, _mm512_set1_ps,
-    _mm512_slli_epi32, _mm512_srai_epi32, _mm512_srav_epi32, _mm512_srli_epi16,
-    _mm512_srli_epi32, _mm512_srlv_epi32, _mm512_storeu_si512, _mm512_sub_epi32,
-    _mm512_test_epi32_mask,
+    _mm512_slli_epi32, _mm512_srai_epi32, _mm512_srav_epi32, _mm512_srli_epi16, _mm512_srli_epi32,
+    _mm512_srlv_epi32, _mm512_storeu_si512, _mm512_sub_epi32, _mm512_test_epi32_mask,
 };
 
 use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
@@ -34,8 +34,8 @@ pub(super) fn available() -> bool {
     deckland_vision::simd::widest() >= deckland_vision::simd::Vectors::Avx512
 }
 
-/// Samples `out.len()` lanes, sixteen at a time; the AVX2 kernel takes a remainder of under
-/// sixteen. The input slices must be at least as long as `out`.
+/// Samples `out.len()` lanes, sixteen at a time and a remainder of under sixteen as one masked
+/// group. The input slices must be at least as long as `out`.
 pub(super) fn sample_batch<const WRAP: bool>(
     texture: &MipTexture,
     u: &[f32],
@@ -43,23 +43,14 @@ pub(super) fn sample_batch<const WRAP: bool>(
     lod: &[f32],
     out: &mut [u32],
 ) {
-    assert!(available(), "AVX-512 kernel called on a CPU without AVX-512");
+    assert!(
+        available(),
+        "AVX-512 kernel called on a CPU without AVX-512"
+    );
     // SAFETY: AVX-512 F and BW are present (checked above).
-    let whole = unsafe { sample_batch_avx512::<WRAP>(texture, u, v, lod, out) };
-    let rest = whole..out.len();
-    if !rest.is_empty() {
-        // AVX-512 F implies AVX2.
-        super::avx2::sample_batch::<WRAP>(
-            texture,
-            &u[rest.clone()],
-            &v[rest.clone()],
-            &lod[rest.clone()],
-            &mut out[rest],
-        );
-    }
+    unsafe { sample_batch_avx512::<WRAP>(texture, u, v, lod, out) }
 }
 
-/// Samples the whole groups of sixteen lanes; returns how many lanes it did.
 #[target_feature(enable = "avx512f,avx512bw")]
 fn sample_batch_avx512<const WRAP: bool>(
     texture: &MipTexture,
@@ -67,7 +58,7 @@ fn sample_batch_avx512<const WRAP: bool>(
     v: &[f32],
     lod: &[f32],
     out: &mut [u32],
-) -> usize {
+) {
     let n = out.len().min(u.len()).min(v.len()).min(lod.len());
     let kernel = Kernel::<WRAP>::new(texture);
     let whole = n - n % LANES;
@@ -85,7 +76,24 @@ fn sample_batch_avx512<const WRAP: bool>(
         // SAFETY: `out[lanes]` holds sixteen u32, the 64 bytes stored.
         unsafe { _mm512_storeu_si512(out[lanes].as_mut_ptr().cast::<__m512i>(), texels) };
     }
-    whole
+    let rest = n - whole;
+    if rest > 0 {
+        // The first `rest` lanes: masked loads read (and the masked store writes) only those;
+        // the others are 0.0, a valid coordinate, and are dropped.
+        let keep: __mmask16 = (1 << rest) - 1;
+        // SAFETY: each slice holds `rest` floats from `whole`, the lanes the mask keeps; masked
+        // lanes are not accessed.
+        let (u16, v16, lod16) = unsafe {
+            (
+                _mm512_maskz_loadu_ps(keep, u[whole..].as_ptr()),
+                _mm512_maskz_loadu_ps(keep, v[whole..].as_ptr()),
+                _mm512_maskz_loadu_ps(keep, lod[whole..].as_ptr()),
+            )
+        };
+        let texels = kernel.trilinear(u16, v16, lod16);
+        // SAFETY: as for the loads.
+        unsafe { _mm512_mask_storeu_epi32(out[whole..].as_mut_ptr().cast::<i32>(), keep, texels) };
+    }
 }
 
 /// The texture's tables, as pointers for the gathers.
