@@ -149,8 +149,8 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     /// and buffer offset each lane gives.
     ///
     /// Bounds: with `x0, x1` in `0..width` and `y0, y1` in `0..height` (clamped, or masked for
-    /// wrapped power-of-two sizes), the index `offset + y · width + x` lies inside the level,
-    /// which lies inside the buffer.
+    /// wrapped power-of-two sizes), the index `offset + y · (width + 2) + 1 + x` lies inside
+    /// the (padded) level, which lies inside the buffer.
     #[target_feature(enable = "avx2")]
     fn bilinear(
         &self,
@@ -185,8 +185,12 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             fit(yi, last_y),
             fit(y1, last_y),
         );
-        let row0 = _mm256_add_epi32(offset, _mm256_mullo_epi32(y0, width));
-        let row1 = _mm256_add_epi32(offset, _mm256_mullo_epi32(y1, width));
+        let (start, stride) = (
+            _mm256_add_epi32(offset, one),
+            _mm256_add_epi32(width, _mm256_set1_epi32(2)),
+        );
+        let row0 = _mm256_add_epi32(start, _mm256_mullo_epi32(y0, stride));
+        let row1 = _mm256_add_epi32(start, _mm256_mullo_epi32(y1, stride));
         let base = t.texels.as_ptr().cast::<i32>();
         // SAFETY: every index is inside `texels` (see above), which the gathers read as i32.
         let (a, b, c, d) = unsafe {
@@ -232,7 +236,10 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         );
         let offset = Self::table(&t.offset, t.top_level, level);
         let coarser_offset = _mm256_min_epi32(
-            _mm256_add_epi32(offset, _mm256_mullo_epi32(width, height)),
+            _mm256_add_epi32(
+                offset,
+                _mm256_mullo_epi32(_mm256_add_epi32(width, _mm256_set1_epi32(2)), height),
+            ),
             _mm256_set1_epi32(t.offset[t.top_level]),
         );
         let finer = self.bilinear(level, (width, height, offset), x, y);

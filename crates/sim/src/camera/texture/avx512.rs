@@ -13,12 +13,14 @@
 
 use std::arch::x86_64::{
     __m512, __m512i, __mmask16, _mm512_add_epi16, _mm512_add_epi32, _mm512_and_si512,
-    _mm512_cvttps_epi32, _mm512_i32gather_epi32, _mm512_loadu_ps, _mm512_loadu_si512,
-    _mm512_mask_storeu_epi32, _mm512_maskz_loadu_ps, _mm512_max_epi32, _mm512_max_ps,
-    _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi16, _mm512_mullo_epi32,
-    _mm512_or_si512, _mm512_permutexvar_epi32, _mm512_set1_epi32, _mm512_set1_ps,
-    _mm512_slli_epi32, _mm512_srai_epi32, _mm512_srav_epi32, _mm512_srli_epi16, _mm512_srli_epi32,
-    _mm512_srlv_epi32, _mm512_storeu_si512, _mm512_sub_epi32, _mm512_test_epi32_mask,
+    _mm512_castsi512_si256, _mm512_cvttps_epi32, _mm512_extracti64x4_epi64, _mm512_i32gather_epi32,
+    _mm512_i32gather_epi64, _mm512_loadu_ps, _mm512_loadu_si512, _mm512_mask_storeu_epi32,
+    _mm512_maskz_loadu_ps, _mm512_max_epi32, _mm512_max_ps, _mm512_min_epi32, _mm512_min_ps,
+    _mm512_mul_ps, _mm512_mullo_epi16, _mm512_mullo_epi32, _mm512_or_si512,
+    _mm512_permutex2var_epi32, _mm512_permutexvar_epi32, _mm512_set_epi32, _mm512_set1_epi32,
+    _mm512_set1_ps, _mm512_slli_epi32, _mm512_srai_epi32, _mm512_srav_epi32, _mm512_srli_epi16,
+    _mm512_srli_epi32, _mm512_srlv_epi32, _mm512_storeu_si512, _mm512_sub_epi32,
+    _mm512_test_epi32_mask,
 };
 
 use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
@@ -153,12 +155,39 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         _mm512_add_epi32(_mm512_srlv_epi32(_mm512_set1_epi32(finest - 1), level), one)
     }
 
+    /// The texel pairs `(x, x + 1)` at indices `at` into the buffer: sixteen of the first and
+    /// sixteen of the second, in lane order, from two 64-bit gathers of eight pairs.
+    ///
+    /// Safety: every lane's `at` and `at + 1` must index the buffer.
+    #[target_feature(enable = "avx512f,avx512bw")]
+    unsafe fn pairs(&self, at: __m512i) -> (__m512i, __m512i) {
+        let base = self.texture.texels.as_ptr().cast::<i64>();
+        // SAFETY: per the contract, both texels of every pair are inside the buffer; the
+        // gathers read them as one i64 at a 4-byte scale, which needs no alignment.
+        let (low, high) = unsafe {
+            (
+                _mm512_i32gather_epi64::<4>(_mm512_castsi512_si256(at), base),
+                _mm512_i32gather_epi64::<4>(_mm512_extracti64x4_epi64::<1>(at), base),
+            )
+        };
+        // `low` holds lanes 0–7 as (first, second) u32 pairs, `high` lanes 8–15.
+        let even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
+        let odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
+        (
+            _mm512_permutex2var_epi32(low, even, high),
+            _mm512_permutex2var_epi32(low, odd, high),
+        )
+    }
+
     /// Bilinear samples at finest-level coordinates in 1/256 texel, of the level whose size
     /// and buffer offset each lane gives.
     ///
-    /// Bounds: with `x0, x1` in `0..width` and `y0, y1` in `0..height` (clamped, or masked for
-    /// wrapped power-of-two sizes), the index `offset + y · width + x` lies inside the level,
-    /// which lies inside the buffer.
+    /// Each row's two texels are one pair read at `x0` from −1 to `width − 1`: clamped so, a
+    /// pair past an edge holds the edge texel and its padding copy, which is what clamping
+    /// `x0` and `x0 + 1` separately gives; wrapped (`x0` in `0..width`), the last pair holds
+    /// the padding copy of texel 0. Bounds: with `y0, y1` in `0..height`, the pair at
+    /// `offset + y · (width + 2) + 1 + x0` lies inside the (padded) level, which lies inside
+    /// the buffer.
     #[target_feature(enable = "avx512f,avx512bw")]
     fn bilinear(
         &self,
@@ -177,31 +206,29 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             _mm512_srai_epi32::<FRACTION_BITS>(y),
         );
         let (fx, fy) = (_mm512_and_si512(x, mask), _mm512_and_si512(y, mask));
-        let (x1, y1) = (_mm512_add_epi32(xi, one), _mm512_add_epi32(yi, one));
+        let y1 = _mm512_add_epi32(yi, one);
         let (last_x, last_y) = (_mm512_sub_epi32(width, one), _mm512_sub_epi32(height, one));
-        let fit = |v: __m512i, last: __m512i| {
-            if WRAP {
-                _mm512_and_si512(v, last)
-            } else {
-                _mm512_min_epi32(_mm512_max_epi32(v, _mm512_set1_epi32(0)), last)
-            }
-        };
-        let (x0, x1, y0, y1) = (
-            fit(xi, last_x),
-            fit(x1, last_x),
-            fit(yi, last_y),
-            fit(y1, last_y),
-        );
-        let row0 = _mm512_add_epi32(offset, _mm512_mullo_epi32(y0, width));
-        let row1 = _mm512_add_epi32(offset, _mm512_mullo_epi32(y1, width));
-        let base = self.texture.texels.as_ptr().cast::<i32>();
-        // SAFETY: every index is inside `texels` (see above), which the gathers read as i32.
-        let (a, b, c, d) = unsafe {
+        let (x0, y0, y1) = if WRAP {
             (
-                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row0, x0), base),
-                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row0, x1), base),
-                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row1, x0), base),
-                _mm512_i32gather_epi32::<4>(_mm512_add_epi32(row1, x1), base),
+                _mm512_and_si512(xi, last_x),
+                _mm512_and_si512(yi, last_y),
+                _mm512_and_si512(y1, last_y),
+            )
+        } else {
+            let zero = _mm512_set1_epi32(0);
+            (
+                _mm512_min_epi32(_mm512_max_epi32(xi, _mm512_set1_epi32(-1)), last_x),
+                _mm512_min_epi32(_mm512_max_epi32(yi, zero), last_y),
+                _mm512_min_epi32(_mm512_max_epi32(y1, zero), last_y),
+            )
+        };
+        let start = _mm512_add_epi32(_mm512_add_epi32(offset, one), x0);
+        let stride = _mm512_add_epi32(width, _mm512_set1_epi32(2));
+        // SAFETY: both pairs lie inside the buffer (see above).
+        let ((a, b), (c, d)) = unsafe {
+            (
+                self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y0, stride))),
+                self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y1, stride))),
             )
         };
         Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
@@ -239,7 +266,10 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         );
         let offset = Self::table(&t.offset, t.top_level, level);
         let coarser_offset = _mm512_min_epi32(
-            _mm512_add_epi32(offset, _mm512_mullo_epi32(width, height)),
+            _mm512_add_epi32(
+                offset,
+                _mm512_mullo_epi32(_mm512_add_epi32(width, _mm512_set1_epi32(2)), height),
+            ),
             _mm512_set1_epi32(t.offset[t.top_level]),
         );
         let finer = self.bilinear(level, (width, height, offset), x, y);

@@ -114,6 +114,11 @@ const MAX_LEVELS: usize = 32;
 /// that a batch of samples at different levels is straight-line code the compiler vectorises.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MipTexture {
+    /// Every level's rows, each padded with one texel on either side: what lies past the row's
+    /// ends for this addressing (the edge texel repeated when clamped, the other end when
+    /// wrapped). So the texel pair `(x, x + 1)` that a bilinear sample reads is one 64-bit
+    /// load for any `x` from −1 to `width − 1`, which the AVX-512 kernel gathers in one go. A
+    /// level's row stride is `width + 2` and texel `(x, y)` is at `offset + y·(width + 2) + 1 + x`.
     texels: Vec<u32>,
     width: [i32; MAX_LEVELS],
     height: [i32; MAX_LEVELS],
@@ -129,7 +134,8 @@ impl MipTexture {
         assert_eq!(texels.len(), width * height, "texture size mismatch");
         assert!(width >= 1 && height >= 1, "empty texture");
         assert!(width <= 1 << 20 && height <= 1 << 20, "texture too large");
-        // All levels together hold under 4/3 of the finest: their offsets fit in i32.
+        // All levels together hold under 4/3 of the finest (and two texels a row more): their
+        // offsets fit in i32.
         assert!(width * height <= 1 << 29, "texture too large");
         if addressing == Addressing::Wrap {
             assert!(
@@ -154,7 +160,19 @@ impl MipTexture {
             chain.width[index] = level.width;
             chain.height[index] = level.height;
             chain.offset[index] = chain.texels.len() as i32;
-            chain.texels.extend_from_slice(&level.texels);
+            chain
+                .texels
+                .reserve((level.width as usize + 2) * level.height as usize);
+            for row in level.texels.chunks_exact(level.width as usize) {
+                let (first, last) = (row[0], row[row.len() - 1]);
+                let (left, right) = match addressing {
+                    Addressing::Clamp => (first, last),
+                    Addressing::Wrap => (last, first),
+                };
+                chain.texels.push(left);
+                chain.texels.extend_from_slice(row);
+                chain.texels.push(right);
+            }
             chain.top_level = index;
             if level.width == 1 && level.height == 1 {
                 break;
@@ -205,8 +223,8 @@ impl MipTexture {
                 clamp(yi + 1, height),
             )
         };
-        let base = self.offset[level];
-        let (row0, row1) = (base + y0 * width, base + y1 * width);
+        let (base, stride) = (self.offset[level] + 1, width + 2);
+        let (row0, row1) = (base + y0 * stride, base + y1 * stride);
         // Indices are in the buffer by construction; `get` keeps that unproven fact from
         // becoming a panic branch that would stop vectorisation.
         let texel = |i: i32| self.texels.get(i as usize).copied().unwrap_or(0);
