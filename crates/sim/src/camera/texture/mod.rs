@@ -264,21 +264,23 @@ impl MipTexture {
     /// as the shortest of the four slices.
     pub fn sample_batch(&self, u: &[f32], v: &[f32], lod: &[f32], out: &mut [u32]) {
         #[cfg(target_arch = "x86_64")]
-        if avx512::available() {
-            match self.addressing {
-                Addressing::Wrap => avx512::sample_batch::<true>(self, u, v, lod, out),
-                Addressing::Clamp => avx512::sample_batch::<false>(self, u, v, lod, out),
-            }
-            return;
+        {
+            type Kernel = fn(&MipTexture, &[f32], &[f32], &[f32], &mut [u32]);
+            // The widest kernel the CPU has, for this texture's addressing.
+            let (wrap, clamp): (Kernel, Kernel) = if avx512::available() {
+                (avx512::sample_batch::<true>, avx512::sample_batch::<false>)
+            } else if avx2::available() {
+                (avx2::sample_batch::<true>, avx2::sample_batch::<false>)
+            } else {
+                (run::<true>, run::<false>)
+            };
+            let kernel = match self.addressing {
+                Addressing::Wrap => wrap,
+                Addressing::Clamp => clamp,
+            };
+            kernel(self, u, v, lod, out);
         }
-        #[cfg(target_arch = "x86_64")]
-        if avx2::available() {
-            match self.addressing {
-                Addressing::Wrap => avx2::sample_batch::<true>(self, u, v, lod, out),
-                Addressing::Clamp => avx2::sample_batch::<false>(self, u, v, lod, out),
-            }
-            return;
-        }
+        #[cfg(not(target_arch = "x86_64"))]
         self.sample_batch_scalar(u, v, lod, out);
     }
 
