@@ -33,8 +33,13 @@ thread_local! {
     static CAP: Cell<Vectors> = const { Cell::new(Vectors::Avx512) };
 }
 
-/// The widest unit the CPU has (the feature checks are cached by the standard library).
+/// The widest unit the CPU has (worked out once per process: the hot loops ask per chunk).
 pub fn widest_available() -> Vectors {
+    static WIDEST: std::sync::OnceLock<Vectors> = std::sync::OnceLock::new();
+    *WIDEST.get_or_init(detect_widest)
+}
+
+fn detect_widest() -> Vectors {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;
