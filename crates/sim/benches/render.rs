@@ -51,6 +51,20 @@ fn rgb(bencher: divan::Bencher, (width, height): (u32, u32)) {
     bencher.bench_local(|| r.render_rgb(&[view()], 0, divan::black_box(&mut frame)));
 }
 
+/// 640 × 480 RGB over the deck with the camera's rows along the deck's axes (yaw 0, level), as
+/// in the paper's runs: neighbouring pixels read neighbouring texels of one texture row.
+#[divan::bench]
+fn rgb_aligned(bencher: divan::Bencher) {
+    let r = renderer(640, 480);
+    let mut frame = RgbImage::new(640, 480);
+    let view = CameraView {
+        world_from_body: UnitQuaternion::from_euler_angles(0.02, -0.03, 0.0),
+        body_position_in_world_m: Vector3::new(0.3, -0.2, -3.0),
+        ..view()
+    };
+    bencher.bench_local(|| r.render_rgb(&[view], 0, divan::black_box(&mut frame)));
+}
+
 #[divan::bench(args = [(320, 240), (640, 480), (1280, 720)])]
 fn gray(bencher: divan::Bencher, (width, height): (u32, u32)) {
     let r = renderer(width, height);

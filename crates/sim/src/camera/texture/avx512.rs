@@ -12,15 +12,16 @@
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::{
-    __m512, __m512i, __mmask16, _mm512_add_epi16, _mm512_add_epi32, _mm512_and_si512,
-    _mm512_castsi512_si256, _mm512_cvttps_epi32, _mm512_extracti64x4_epi64, _mm512_i32gather_epi32,
-    _mm512_i32gather_epi64, _mm512_loadu_ps, _mm512_loadu_si512, _mm512_mask_storeu_epi32,
-    _mm512_maskz_loadu_ps, _mm512_max_epi32, _mm512_max_ps, _mm512_min_epi32, _mm512_min_ps,
-    _mm512_mul_ps, _mm512_mullo_epi16, _mm512_mullo_epi32, _mm512_or_si512,
-    _mm512_permutex2var_epi32, _mm512_permutexvar_epi32, _mm512_set_epi32, _mm512_set1_epi32,
-    _mm512_set1_ps, _mm512_slli_epi32, _mm512_srai_epi32, _mm512_srav_epi32, _mm512_srli_epi16,
-    _mm512_srli_epi32, _mm512_srlv_epi32, _mm512_storeu_si512, _mm512_sub_epi32,
-    _mm512_test_epi32_mask,
+    __m512, __m512i, __mmask16, _mm_cvtsi128_si32, _mm_extract_epi32, _mm512_add_epi16,
+    _mm512_add_epi32, _mm512_and_si512, _mm512_castsi512_si128, _mm512_castsi512_si256,
+    _mm512_cmple_epu32_mask, _mm512_cvttps_epi32, _mm512_extracti32x4_epi32,
+    _mm512_extracti64x4_epi64, _mm512_i32gather_epi32, _mm512_i32gather_epi64, _mm512_loadu_ps,
+    _mm512_loadu_si512, _mm512_mask_storeu_epi32, _mm512_maskz_loadu_ps, _mm512_max_epi32,
+    _mm512_max_ps, _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi16,
+    _mm512_mullo_epi32, _mm512_or_si512, _mm512_permutex2var_epi32, _mm512_permutexvar_epi32,
+    _mm512_set_epi32, _mm512_set1_epi32, _mm512_set1_ps, _mm512_slli_epi32, _mm512_srai_epi32,
+    _mm512_srav_epi32, _mm512_srli_epi16, _mm512_srli_epi32, _mm512_srlv_epi32,
+    _mm512_storeu_si512, _mm512_sub_epi32, _mm512_test_epi32_mask,
 };
 
 use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
@@ -28,8 +29,17 @@ use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, 
 /// Lanes of a vector.
 const LANES: usize = 16;
 
+/// Texels in the two vectors a coherent group's pairs are permuted from.
+const COHERENT_RUN: usize = 2 * LANES;
+
 // The level table's in-register lookup reads sixteen entries.
 const _: () = assert!(MAX_LEVELS >= LANES);
+
+#[cfg(test)]
+thread_local! {
+    /// Groups of pairs read as one run on this thread (the tests check the path is taken).
+    pub(super) static RUNS_READ: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
 
 /// Whether this CPU can run the kernel, and tests have not capped the vector width below it.
 pub(super) fn available() -> bool {
@@ -101,13 +111,18 @@ fn sample_batch_avx512<const WRAP: bool>(
 /// The texture's tables, as pointers for the gathers.
 struct Kernel<'a, const WRAP: bool> {
     texture: &'a MipTexture,
+    /// Whether to look for runs of texels (see [`Kernel::pairs`]).
+    try_runs: std::cell::Cell<bool>,
 }
 
 impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     fn new(texture: &'a MipTexture) -> Self {
         // The gathers take i32 indices: the buffer must be addressable by them.
         assert!(texture.texels.len() <= i32::MAX as usize);
-        Self { texture }
+        Self {
+            texture,
+            try_runs: std::cell::Cell::new(true),
+        }
     }
 
     /// One level's table entry for each lane's `level` (each in 0..=top_level, and so in
@@ -156,12 +171,49 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     }
 
     /// The texel pairs `(x, x + 1)` at indices `at` into the buffer: sixteen of the first and
-    /// sixteen of the second, in lane order, from two 64-bit gathers of eight pairs.
+    /// sixteen of the second, in lane order, from one run of 32 texels when they all lie in
+    /// one, else from two 64-bit gathers of eight pairs.
     ///
     /// Safety: every lane's `at` and `at + 1` must index the buffer.
     #[target_feature(enable = "avx512f,avx512bw")]
     unsafe fn pairs(&self, at: __m512i) -> (__m512i, __m512i) {
-        let base = self.texture.texels.as_ptr().cast::<i64>();
+        let texels = &self.texture.texels;
+        // Neighbouring pixels of an image row often read neighbouring texels of one texture row
+        // (a camera whose rows run along the deck's axes): when all sixteen pairs lie in a run
+        // of 32 texels, two loads and two permutes fetch the same texels as the gathers, with
+        // less latency. The run starts at the first or the last lane's pair (a row's texels
+        // run one way or the other), and every lane must lie in it. A batch whose image rows
+        // cross the texture's rows stops looking after its first miss: there the test alone
+        // would cost more than the runs save.
+        if self.try_runs.get() {
+            let first_lane = _mm_cvtsi128_si32(_mm512_castsi512_si128(at));
+            let last_lane = _mm_extract_epi32::<3>(_mm512_extracti32x4_epi32::<3>(at));
+            let first_at = first_lane.min(last_lane);
+            let index = _mm512_sub_epi32(at, _mm512_set1_epi32(first_at));
+            let in_run = _mm512_cmple_epu32_mask(index, _mm512_set1_epi32(COHERENT_RUN as i32 - 2));
+            if in_run == u16::MAX
+                && usize::try_from(first_at).is_ok_and(|first| first + COHERENT_RUN <= texels.len())
+            {
+                // SAFETY: the run `first_at..first_at + 32` lies inside the buffer (checked); each
+                // lane's pair is inside the run.
+                let (low, high) = unsafe {
+                    let run = texels.as_ptr().add(first_at as usize);
+                    (
+                        _mm512_loadu_si512(run.cast::<__m512i>()),
+                        _mm512_loadu_si512(run.add(LANES).cast::<__m512i>()),
+                    )
+                };
+                #[cfg(test)]
+                RUNS_READ.with(|runs| runs.set(runs.get() + 1));
+                let next = _mm512_add_epi32(index, _mm512_set1_epi32(1));
+                return (
+                    _mm512_permutex2var_epi32(low, index, high),
+                    _mm512_permutex2var_epi32(low, next, high),
+                );
+            }
+            self.try_runs.set(false);
+        }
+        let base = texels.as_ptr().cast::<i64>();
         // SAFETY: per the contract, both texels of every pair are inside the buffer; the
         // gathers read them as one i64 at a 4-byte scale, which needs no alignment.
         let (low, high) = unsafe {

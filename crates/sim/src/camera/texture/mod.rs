@@ -487,6 +487,64 @@ mod tests {
     }
 
     #[test]
+    fn rows_of_neighbouring_texels_match_single_samples_on_every_path() {
+        // Batches along texture rows, as an image row along the deck's axes reads them: runs of
+        // neighbouring texels (the AVX-512 kernel's loads and permutes), forward and backward,
+        // across the clamped edges and the wrapped seam, on every level up to the buffer's end,
+        // and steps too long for one run (its gathers).
+        let mut runs_read = 0;
+        for texture in [
+            random_texture(37, 23, Addressing::Clamp),
+            random_texture(64, 16, Addressing::Wrap),
+            random_texture(300, 5, Addressing::Clamp),
+        ] {
+            for level in 0..=texture.top_level {
+                let texel = (1u32 << level) as f32;
+                let (width, height) = (
+                    texture.width[level] as f32 * texel,
+                    texture.height[level] as f32 * texel,
+                );
+                for (row, start, step) in [
+                    (0.5, -3.0, 0.3),
+                    (0.5, -3.0, 1.0),
+                    (0.2, width - 20.0 * texel, 1.9),
+                    (0.7, width + 2.0 * texel, -1.0),
+                    (0.9, 0.5 * width, -1.9),
+                    (0.5, -10.0, 3.0),
+                ] {
+                    for blend in [0.0, 0.5] {
+                        let count = 64;
+                        let u: Vec<f32> = (0..count)
+                            .map(|k| start + k as f32 * step * texel)
+                            .collect();
+                        let v = vec![row * height; count];
+                        let lod = vec![level as f32 + blend; count];
+                        let singles: Vec<u32> = (0..count)
+                            .map(|k| texture.sample(u[k], v[k], lod[k]))
+                            .collect();
+                        for cap in [Vectors::Avx512, Vectors::Avx2, Vectors::Portable] {
+                            let mut batch = vec![0; count];
+                            let before = avx512::RUNS_READ.with(std::cell::Cell::get);
+                            with_vectors_up_to(cap, || {
+                                texture.sample_batch(&u, &v, &lod, &mut batch);
+                            });
+                            runs_read += avx512::RUNS_READ.with(std::cell::Cell::get) - before;
+                            assert_eq!(
+                                batch, singles,
+                                "{cap:?} path, level {level}, start {start}, step {step}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // The runs are read where the CPU has AVX-512.
+        if avx512::available() {
+            assert!(runs_read > 100, "{runs_read} groups read as runs");
+        }
+    }
+
+    #[test]
     fn odd_sizes_keep_their_last_texels() {
         let texels = vec![0x0000_00ff; 5 * 3];
         let t = MipTexture::new(5, 3, texels, Addressing::Clamp);
