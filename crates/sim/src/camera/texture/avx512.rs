@@ -240,50 +240,54 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     /// the padding copy of texel 0. Bounds: with `y0, y1` in `0..height`, the pair at
     /// `offset + y · (width + 2) + 1 + x0` lies inside the (padded) level, which lies inside
     /// the buffer.
-    #[target_feature(enable = "avx512f,avx512bw")]
-    fn bilinear(
+    ///
+    /// Safety: the CPU must have AVX-512 F and BW. (Always inlined into its caller, which
+    /// enables them: as a function of its own the compiler may call it, and the vectors would
+    /// cross the call through memory.)
+    #[inline(always)]
+    unsafe fn bilinear(
         &self,
         level: __m512i,
         (width, height, offset): (__m512i, __m512i, __m512i),
         x: __m512i,
         y: __m512i,
     ) -> __m512i {
-        let one = _mm512_set1_epi32(1);
-        let centre = _mm512_set1_epi32(ONE / 2);
-        let mask = _mm512_set1_epi32(ONE - 1);
-        let x = _mm512_sub_epi32(_mm512_srav_epi32(x, level), centre);
-        let y = _mm512_sub_epi32(_mm512_srav_epi32(y, level), centre);
-        let (xi, yi) = (
-            _mm512_srai_epi32::<FRACTION_BITS>(x),
-            _mm512_srai_epi32::<FRACTION_BITS>(y),
-        );
-        let (fx, fy) = (_mm512_and_si512(x, mask), _mm512_and_si512(y, mask));
-        let y1 = _mm512_add_epi32(yi, one);
-        let (last_x, last_y) = (_mm512_sub_epi32(width, one), _mm512_sub_epi32(height, one));
-        let (x0, y0, y1) = if WRAP {
-            (
-                _mm512_and_si512(xi, last_x),
-                _mm512_and_si512(yi, last_y),
-                _mm512_and_si512(y1, last_y),
-            )
-        } else {
-            let zero = _mm512_set1_epi32(0);
-            (
-                _mm512_min_epi32(_mm512_max_epi32(xi, _mm512_set1_epi32(-1)), last_x),
-                _mm512_min_epi32(_mm512_max_epi32(yi, zero), last_y),
-                _mm512_min_epi32(_mm512_max_epi32(y1, zero), last_y),
-            )
-        };
-        let start = _mm512_add_epi32(_mm512_add_epi32(offset, one), x0);
-        let stride = _mm512_add_epi32(width, _mm512_set1_epi32(2));
-        // SAFETY: both pairs lie inside the buffer (see above).
-        let ((a, b), (c, d)) = unsafe {
-            (
-                self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y0, stride))),
-                self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y1, stride))),
-            )
-        };
-        Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
+        // SAFETY: the CPU has AVX-512 F and BW (the contract); `pairs` is called on pairs
+        // inside the buffer (see below).
+        unsafe {
+            let one = _mm512_set1_epi32(1);
+            let centre = _mm512_set1_epi32(ONE / 2);
+            let mask = _mm512_set1_epi32(ONE - 1);
+            let x = _mm512_sub_epi32(_mm512_srav_epi32(x, level), centre);
+            let y = _mm512_sub_epi32(_mm512_srav_epi32(y, level), centre);
+            let (xi, yi) = (
+                _mm512_srai_epi32::<FRACTION_BITS>(x),
+                _mm512_srai_epi32::<FRACTION_BITS>(y),
+            );
+            let (fx, fy) = (_mm512_and_si512(x, mask), _mm512_and_si512(y, mask));
+            let y1 = _mm512_add_epi32(yi, one);
+            let (last_x, last_y) = (_mm512_sub_epi32(width, one), _mm512_sub_epi32(height, one));
+            let (x0, y0, y1) = if WRAP {
+                (
+                    _mm512_and_si512(xi, last_x),
+                    _mm512_and_si512(yi, last_y),
+                    _mm512_and_si512(y1, last_y),
+                )
+            } else {
+                let zero = _mm512_set1_epi32(0);
+                (
+                    _mm512_min_epi32(_mm512_max_epi32(xi, _mm512_set1_epi32(-1)), last_x),
+                    _mm512_min_epi32(_mm512_max_epi32(yi, zero), last_y),
+                    _mm512_min_epi32(_mm512_max_epi32(y1, zero), last_y),
+                )
+            };
+            let start = _mm512_add_epi32(_mm512_add_epi32(offset, one), x0);
+            let stride = _mm512_add_epi32(width, _mm512_set1_epi32(2));
+            // Both pairs lie inside the buffer (see above), as `pairs` requires.
+            let (a, b) = self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y0, stride)));
+            let (c, d) = self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y1, stride)));
+            Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
+        }
     }
 
     #[target_feature(enable = "avx512f,avx512bw")]
@@ -324,22 +328,20 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             ),
             _mm512_set1_epi32(t.offset[t.top_level]),
         );
-        let finer = self.bilinear(level, (width, height, offset), x, y);
+        // SAFETY: this function enables AVX-512 F and BW.
+        let finer = unsafe { self.bilinear(level, (width, height, offset), x, y) };
         // Magnified texture or the top level: every blend is 0, and the lerp would return
         // `finer` exactly; skip the coarser level's gathers.
         if _mm512_test_epi32_mask(blend, blend) == 0 {
             return finer;
         }
-        let coarser = self.bilinear(
-            coarser_level,
-            (
-                Self::level_size(t.width[0], coarser_level),
-                Self::level_size(t.height[0], coarser_level),
-                coarser_offset,
-            ),
-            x,
-            y,
+        let coarser_size = (
+            Self::level_size(t.width[0], coarser_level),
+            Self::level_size(t.height[0], coarser_level),
+            coarser_offset,
         );
+        // SAFETY: as for `finer`.
+        let coarser = unsafe { self.bilinear(coarser_level, coarser_size, x, y) };
         Self::lerp(finer, coarser, blend)
     }
 }
