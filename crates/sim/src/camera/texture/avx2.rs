@@ -5,6 +5,10 @@
 //! lanes: with 8-bit channels and weights ≤ 256 no 16-bit lane overflows, so this is the scalar
 //! 32-bit arithmetic without its (absent) carries.
 //!
+//! Texels are fetched with gathers, or, when a group's sixteen lie in one run of 16 texels (a
+//! camera whose image rows run along the texture's rows), with two loads and permutes: the same
+//! texels with less latency ([`Kernel::pairs`]).
+//!
 //! One of the workspace's few places with unsafe code (with `vision::simd` and `vision::lk_avx2`): the intrinsics need AVX2, which [`available`]
 //! checks at run time, and the gathers read memory through raw pointers. Every gathered index
 //! is in bounds by construction; see [`Kernel::bilinear`].
@@ -13,15 +17,18 @@
 
 use std::arch::x86_64::{
     __m256, __m256i, _mm256_add_epi16, _mm256_add_epi32, _mm256_and_si256, _mm256_blendv_epi8,
-    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_i32gather_epi32, _mm256_loadu_ps,
-    _mm256_loadu_si256, _mm256_max_epi32, _mm256_max_ps, _mm256_min_epi32, _mm256_min_ps,
-    _mm256_mul_ps, _mm256_mullo_epi16, _mm256_mullo_epi32, _mm256_or_si256,
+    _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_extract_epi32, _mm256_i32gather_epi32,
+    _mm256_loadu_ps, _mm256_loadu_si256, _mm256_max_epi32, _mm256_max_ps, _mm256_min_epi32,
+    _mm256_min_ps, _mm256_mul_ps, _mm256_mullo_epi16, _mm256_mullo_epi32, _mm256_or_si256,
     _mm256_permutevar8x32_epi32, _mm256_set1_epi32, _mm256_set1_ps, _mm256_slli_epi32,
     _mm256_srai_epi32, _mm256_srav_epi32, _mm256_srli_epi16, _mm256_srli_epi32, _mm256_srlv_epi32,
     _mm256_storeu_si256, _mm256_sub_epi32, _mm256_testz_si256,
 };
 
 use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
+
+/// Texels in the two vectors a coherent group's texels are permuted from.
+const RUN: usize = 16;
 
 // The level table's in-register lookup reads sixteen entries.
 const _: () = assert!(MAX_LEVELS >= 16);
@@ -79,13 +86,18 @@ fn sample_batch_avx2<const WRAP: bool>(
 /// The texture's tables, as pointers for the gathers.
 struct Kernel<'a, const WRAP: bool> {
     texture: &'a MipTexture,
+    /// Whether to look for runs of texels (see [`Kernel::pairs`]).
+    try_runs: std::cell::Cell<bool>,
 }
 
 impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     fn new(texture: &'a MipTexture) -> Self {
         // The gathers take i32 indices: the buffer must be addressable by them.
         assert!(texture.texels.len() <= i32::MAX as usize);
-        Self { texture }
+        Self {
+            texture,
+            try_runs: std::cell::Cell::new(true),
+        }
     }
 
     /// One level's table entry for each lane's `level` (each in 0..=top_level, and so in
@@ -151,57 +163,108 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     /// Bounds: with `x0, x1` in `0..width` and `y0, y1` in `0..height` (clamped, or masked for
     /// wrapped power-of-two sizes), the index `offset + y · (width + 2) + 1 + x` lies inside
     /// the (padded) level, which lies inside the buffer.
-    #[target_feature(enable = "avx2")]
-    fn bilinear(
+    ///
+    /// Safety: the CPU must have AVX2. (Always inlined, as [`Kernel::pairs`] is.)
+    #[inline(always)]
+    unsafe fn bilinear(
         &self,
         level: __m256i,
         (width, height, offset): (__m256i, __m256i, __m256i),
         x: __m256i,
         y: __m256i,
     ) -> __m256i {
-        let t = self.texture;
-        let one = _mm256_set1_epi32(1);
-        let centre = _mm256_set1_epi32(ONE / 2);
-        let mask = _mm256_set1_epi32(ONE - 1);
-        let x = _mm256_sub_epi32(_mm256_srav_epi32(x, level), centre);
-        let y = _mm256_sub_epi32(_mm256_srav_epi32(y, level), centre);
-        let (xi, yi) = (
-            _mm256_srai_epi32::<{ FRACTION_BITS as i32 }>(x),
-            _mm256_srai_epi32::<{ FRACTION_BITS as i32 }>(y),
-        );
-        let (fx, fy) = (_mm256_and_si256(x, mask), _mm256_and_si256(y, mask));
-        let (x1, y1) = (_mm256_add_epi32(xi, one), _mm256_add_epi32(yi, one));
-        let (last_x, last_y) = (_mm256_sub_epi32(width, one), _mm256_sub_epi32(height, one));
-        let fit = |v: __m256i, last: __m256i| {
-            if WRAP {
-                _mm256_and_si256(v, last)
-            } else {
-                _mm256_min_epi32(_mm256_max_epi32(v, _mm256_set1_epi32(0)), last)
+        // SAFETY: the CPU has AVX2 (the contract); `pairs` reads indices inside the buffer
+        // (see below).
+        unsafe {
+            let one = _mm256_set1_epi32(1);
+            let centre = _mm256_set1_epi32(ONE / 2);
+            let mask = _mm256_set1_epi32(ONE - 1);
+            let x = _mm256_sub_epi32(_mm256_srav_epi32(x, level), centre);
+            let y = _mm256_sub_epi32(_mm256_srav_epi32(y, level), centre);
+            let (xi, yi) = (
+                _mm256_srai_epi32::<{ FRACTION_BITS as i32 }>(x),
+                _mm256_srai_epi32::<{ FRACTION_BITS as i32 }>(y),
+            );
+            let (fx, fy) = (_mm256_and_si256(x, mask), _mm256_and_si256(y, mask));
+            let (x1, y1) = (_mm256_add_epi32(xi, one), _mm256_add_epi32(yi, one));
+            let (last_x, last_y) = (_mm256_sub_epi32(width, one), _mm256_sub_epi32(height, one));
+            let fit = |v: __m256i, last: __m256i| {
+                if WRAP {
+                    _mm256_and_si256(v, last)
+                } else {
+                    _mm256_min_epi32(_mm256_max_epi32(v, _mm256_set1_epi32(0)), last)
+                }
+            };
+            let (x0, x1, y0, y1) = (
+                fit(xi, last_x),
+                fit(x1, last_x),
+                fit(yi, last_y),
+                fit(y1, last_y),
+            );
+            let (start, stride) = (
+                _mm256_add_epi32(offset, one),
+                _mm256_add_epi32(width, _mm256_set1_epi32(2)),
+            );
+            let row0 = _mm256_add_epi32(start, _mm256_mullo_epi32(y0, stride));
+            let row1 = _mm256_add_epi32(start, _mm256_mullo_epi32(y1, stride));
+            // Every index is inside `texels` (see above), as `pairs` requires.
+            let (a, b) = self.pairs(_mm256_add_epi32(row0, x0), _mm256_add_epi32(row0, x1));
+            let (c, d) = self.pairs(_mm256_add_epi32(row1, x0), _mm256_add_epi32(row1, x1));
+            Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
+        }
+    }
+
+    /// The texels at indices `first` and `second` into the buffer, eight of each in lane
+    /// order: from one run of 16 texels when all sixteen lie in one, else from two gathers.
+    ///
+    /// Safety: the CPU must have AVX2, and every index must lie inside the buffer. (Always
+    /// inlined into its caller, which enables AVX2: as a function of its own the compiler may
+    /// call it, and the vectors would cross the call through memory.)
+    #[inline(always)]
+    unsafe fn pairs(&self, first: __m256i, second: __m256i) -> (__m256i, __m256i) {
+        let texels = &self.texture.texels;
+        // SAFETY: AVX2 is present, and the indices inside the buffer (the contract).
+        unsafe {
+            // As in the AVX-512 kernel: a row's neighbouring pixels often read one run of
+            // texels, which two loads and a permute per half fetch with less latency than the
+            // gathers; a batch stops looking after its first miss.
+            if self.try_runs.get() {
+                let first_lane = _mm256_extract_epi32::<0>(first);
+                let last_lane = _mm256_extract_epi32::<7>(first);
+                let run_start = first_lane.min(last_lane);
+                let origin = _mm256_set1_epi32(run_start);
+                let (i, j) = (
+                    _mm256_sub_epi32(first, origin),
+                    _mm256_sub_epi32(second, origin),
+                );
+                // Both inside 0..16: no bit above the lowest four set, in either.
+                let outside = _mm256_or_si256(i, j);
+                if _mm256_testz_si256(outside, _mm256_set1_epi32(!(RUN as i32 - 1))) != 0
+                    && usize::try_from(run_start).is_ok_and(|start| start + RUN <= texels.len())
+                {
+                    #[cfg(test)]
+                    super::RUNS_READ.with(|runs| runs.set(runs.get() + 1));
+                    let run = texels.as_ptr().add(run_start as usize);
+                    let low = _mm256_loadu_si256(run.cast::<__m256i>());
+                    let high = _mm256_loadu_si256(run.add(8).cast::<__m256i>());
+                    let upper_half = _mm256_set1_epi32(7);
+                    let pick = |k: __m256i| {
+                        _mm256_blendv_epi8(
+                            _mm256_permutevar8x32_epi32(low, k),
+                            _mm256_permutevar8x32_epi32(high, k),
+                            _mm256_cmpgt_epi32(k, upper_half),
+                        )
+                    };
+                    return (pick(i), pick(j));
+                }
+                self.try_runs.set(false);
             }
-        };
-        let (x0, x1, y0, y1) = (
-            fit(xi, last_x),
-            fit(x1, last_x),
-            fit(yi, last_y),
-            fit(y1, last_y),
-        );
-        let (start, stride) = (
-            _mm256_add_epi32(offset, one),
-            _mm256_add_epi32(width, _mm256_set1_epi32(2)),
-        );
-        let row0 = _mm256_add_epi32(start, _mm256_mullo_epi32(y0, stride));
-        let row1 = _mm256_add_epi32(start, _mm256_mullo_epi32(y1, stride));
-        let base = t.texels.as_ptr().cast::<i32>();
-        // SAFETY: every index is inside `texels` (see above), which the gathers read as i32.
-        let (a, b, c, d) = unsafe {
+            let base = texels.as_ptr().cast::<i32>();
             (
-                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row0, x0)),
-                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row0, x1)),
-                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row1, x0)),
-                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(row1, x1)),
+                _mm256_i32gather_epi32::<4>(base, first),
+                _mm256_i32gather_epi32::<4>(base, second),
             )
-        };
-        Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
+        }
     }
 
     #[target_feature(enable = "avx2")]
@@ -242,22 +305,20 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             ),
             _mm256_set1_epi32(t.offset[t.top_level]),
         );
-        let finer = self.bilinear(level, (width, height, offset), x, y);
+        // SAFETY: this function enables AVX2.
+        let finer = unsafe { self.bilinear(level, (width, height, offset), x, y) };
         // Magnified texture (close to the deck) or the top level: every blend is 0, and the
         // lerp would return `finer` exactly; skip the coarser level's gathers.
         if _mm256_testz_si256(blend, blend) != 0 {
             return finer;
         }
-        let coarser = self.bilinear(
-            coarser_level,
-            (
-                Self::level_size(t.width[0], coarser_level),
-                Self::level_size(t.height[0], coarser_level),
-                coarser_offset,
-            ),
-            x,
-            y,
+        let coarser_size = (
+            Self::level_size(t.width[0], coarser_level),
+            Self::level_size(t.height[0], coarser_level),
+            coarser_offset,
         );
+        // SAFETY: as for `finer`.
+        let coarser = unsafe { self.bilinear(coarser_level, coarser_size, x, y) };
         Self::lerp(finer, coarser, blend)
     }
 }

@@ -3,7 +3,9 @@
 //! The AVX2 kernel (`avx2`) at twice the width: the same integer arithmetic lane for lane, so
 //! the two, and the scalar [`MipTexture::trilinear`], give identical texels (a test holds all
 //! three to it). Two things change with the width: a 16-entry level table is one register
-//! permute, and whether any lane blends two levels is one mask test.
+//! permute, and whether any lane blends two levels is one mask test. Texel pairs come from
+//! 64-bit gathers, or from one run of 32 texels with two loads and permutes when a group's
+//! pairs all lie in one ([`Kernel::pairs`]).
 //!
 //! `unsafe` here for the same reasons as in `avx2`: the intrinsics need AVX-512 F and BW, which
 //! [`available`] checks at run time (through `deckland_vision::simd`, whose AVX-512 has them), and the gathers read memory through raw pointers, every
@@ -34,12 +36,6 @@ const COHERENT_RUN: usize = 2 * LANES;
 
 // The level table's in-register lookup reads sixteen entries.
 const _: () = assert!(MAX_LEVELS >= LANES);
-
-#[cfg(test)]
-thread_local! {
-    /// Groups of pairs read as one run on this thread (the tests check the path is taken).
-    pub(super) static RUNS_READ: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
-}
 
 /// Whether this CPU can run the kernel, and tests have not capped the vector width below it.
 pub(super) fn available() -> bool {
@@ -204,7 +200,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
                     )
                 };
                 #[cfg(test)]
-                RUNS_READ.with(|runs| runs.set(runs.get() + 1));
+                super::RUNS_READ.with(|runs| runs.set(runs.get() + 1));
                 let next = _mm512_add_epi32(index, _mm512_set1_epi32(1));
                 return (
                     _mm512_permutex2var_epi32(low, index, high),

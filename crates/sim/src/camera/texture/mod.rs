@@ -20,6 +20,13 @@ mod avx512;
 
 use rayon::prelude::*;
 
+#[cfg(test)]
+thread_local! {
+    /// Groups of texels the vector kernels read as one run on this thread (the tests check
+    /// that the path is taken).
+    static RUNS_READ: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
 /// How coordinates outside the texture are treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Addressing {
@@ -492,7 +499,7 @@ mod tests {
         // neighbouring texels (the AVX-512 kernel's loads and permutes), forward and backward,
         // across the clamped edges and the wrapped seam, on every level up to the buffer's end,
         // and steps too long for one run (its gathers).
-        let mut runs_read = 0;
+        let mut runs_read = [0; 2];
         for texture in [
             random_texture(37, 23, Addressing::Clamp),
             random_texture(64, 16, Addressing::Wrap),
@@ -524,11 +531,16 @@ mod tests {
                             .collect();
                         for cap in [Vectors::Avx512, Vectors::Avx2, Vectors::Portable] {
                             let mut batch = vec![0; count];
-                            let before = avx512::RUNS_READ.with(std::cell::Cell::get);
+                            let before = RUNS_READ.with(std::cell::Cell::get);
                             with_vectors_up_to(cap, || {
                                 texture.sample_batch(&u, &v, &lod, &mut batch);
                             });
-                            runs_read += avx512::RUNS_READ.with(std::cell::Cell::get) - before;
+                            let read = RUNS_READ.with(std::cell::Cell::get) - before;
+                            match cap {
+                                Vectors::Avx512 => runs_read[0] += read,
+                                Vectors::Avx2 => runs_read[1] += read,
+                                Vectors::Portable => assert_eq!(read, 0),
+                            }
                             assert_eq!(
                                 batch, singles,
                                 "{cap:?} path, level {level}, start {start}, step {step}"
@@ -538,9 +550,21 @@ mod tests {
                 }
             }
         }
-        // The runs are read where the CPU has AVX-512.
-        if avx512::available() {
-            assert!(runs_read > 100, "{runs_read} groups read as runs");
+        // The runs are read on every vector path the CPU has.
+        let widest = deckland_vision::simd::widest();
+        if widest >= Vectors::Avx512 {
+            assert!(
+                runs_read[0] > 100,
+                "{} AVX-512 groups read as runs",
+                runs_read[0]
+            );
+        }
+        if widest >= Vectors::Avx2 {
+            assert!(
+                runs_read[1] > 100,
+                "{} AVX2 groups read as runs",
+                runs_read[1]
+            );
         }
     }
 
