@@ -86,8 +86,10 @@ fn sample_batch_avx2<const WRAP: bool>(
 /// The texture's tables, as pointers for the gathers.
 struct Kernel<'a, const WRAP: bool> {
     texture: &'a MipTexture,
-    /// Whether to look for runs of texels (see [`Kernel::pairs`]).
-    try_runs: std::cell::Cell<bool>,
+    /// Whether to look for runs of texels (see [`Kernel::pairs`]), in the finer and the coarser
+    /// of the two levels: the coarser's texels lie twice as close, so it may find runs where
+    /// the finer does not.
+    try_runs: [std::cell::Cell<bool>; 2],
 }
 
 impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
@@ -96,7 +98,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         assert!(texture.texels.len() <= i32::MAX as usize);
         Self {
             texture,
-            try_runs: std::cell::Cell::new(true),
+            try_runs: [std::cell::Cell::new(true), std::cell::Cell::new(true)],
         }
     }
 
@@ -168,6 +170,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     #[inline(always)]
     unsafe fn bilinear(
         &self,
+        coarser: bool,
         level: __m256i,
         (width, height, offset): (__m256i, __m256i, __m256i),
         x: __m256i,
@@ -208,8 +211,16 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             let row0 = _mm256_add_epi32(start, _mm256_mullo_epi32(y0, stride));
             let row1 = _mm256_add_epi32(start, _mm256_mullo_epi32(y1, stride));
             // Every index is inside `texels` (see above), as `pairs` requires.
-            let (a, b) = self.pairs(_mm256_add_epi32(row0, x0), _mm256_add_epi32(row0, x1));
-            let (c, d) = self.pairs(_mm256_add_epi32(row1, x0), _mm256_add_epi32(row1, x1));
+            let (a, b) = self.pairs(
+                coarser,
+                _mm256_add_epi32(row0, x0),
+                _mm256_add_epi32(row0, x1),
+            );
+            let (c, d) = self.pairs(
+                coarser,
+                _mm256_add_epi32(row1, x0),
+                _mm256_add_epi32(row1, x1),
+            );
             Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
         }
     }
@@ -221,14 +232,15 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     /// inlined into its caller, which enables AVX2: as a function of its own the compiler may
     /// call it, and the vectors would cross the call through memory.)
     #[inline(always)]
-    unsafe fn pairs(&self, first: __m256i, second: __m256i) -> (__m256i, __m256i) {
+    unsafe fn pairs(&self, coarser: bool, first: __m256i, second: __m256i) -> (__m256i, __m256i) {
         let texels = &self.texture.texels;
         // SAFETY: AVX2 is present, and the indices inside the buffer (the contract).
         unsafe {
             // As in the AVX-512 kernel: a row's neighbouring pixels often read one run of
             // texels, which two loads and a permute per half fetch with less latency than the
             // gathers; a batch stops looking after its first miss.
-            if self.try_runs.get() {
+            let try_runs = &self.try_runs[coarser as usize];
+            if try_runs.get() {
                 let first_lane = _mm256_extract_epi32::<0>(first);
                 let last_lane = _mm256_extract_epi32::<7>(first);
                 let run_start = first_lane.min(last_lane);
@@ -257,7 +269,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
                     };
                     return (pick(i), pick(j));
                 }
-                self.try_runs.set(false);
+                try_runs.set(false);
             }
             let base = texels.as_ptr().cast::<i32>();
             (
@@ -306,7 +318,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             _mm256_set1_epi32(t.offset[t.top_level]),
         );
         // SAFETY: this function enables AVX2.
-        let finer = unsafe { self.bilinear(level, (width, height, offset), x, y) };
+        let finer = unsafe { self.bilinear(false, level, (width, height, offset), x, y) };
         // Magnified texture (close to the deck) or the top level: every blend is 0, and the
         // lerp would return `finer` exactly; skip the coarser level's gathers.
         if _mm256_testz_si256(blend, blend) != 0 {
@@ -318,7 +330,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             coarser_offset,
         );
         // SAFETY: as for `finer`.
-        let coarser = unsafe { self.bilinear(coarser_level, coarser_size, x, y) };
+        let coarser = unsafe { self.bilinear(true, coarser_level, coarser_size, x, y) };
         Self::lerp(finer, coarser, blend)
     }
 }

@@ -107,8 +107,10 @@ fn sample_batch_avx512<const WRAP: bool>(
 /// The texture's tables, as pointers for the gathers.
 struct Kernel<'a, const WRAP: bool> {
     texture: &'a MipTexture,
-    /// Whether to look for runs of texels (see [`Kernel::pairs`]).
-    try_runs: std::cell::Cell<bool>,
+    /// Whether to look for runs of texels (see [`Kernel::pairs`]), in the finer and the coarser
+    /// of the two levels: the coarser's texels lie twice as close, so it may find runs where
+    /// the finer does not.
+    try_runs: [std::cell::Cell<bool>; 2],
 }
 
 impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
@@ -117,7 +119,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         assert!(texture.texels.len() <= i32::MAX as usize);
         Self {
             texture,
-            try_runs: std::cell::Cell::new(true),
+            try_runs: [std::cell::Cell::new(true), std::cell::Cell::new(true)],
         }
     }
 
@@ -172,7 +174,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     ///
     /// Safety: every lane's `at` and `at + 1` must index the buffer.
     #[target_feature(enable = "avx512f,avx512bw")]
-    unsafe fn pairs(&self, at: __m512i) -> (__m512i, __m512i) {
+    unsafe fn pairs(&self, coarser: bool, at: __m512i) -> (__m512i, __m512i) {
         let texels = &self.texture.texels;
         // Neighbouring pixels of an image row often read neighbouring texels of one texture row
         // (a camera whose rows run along the deck's axes): when all sixteen pairs lie in a run
@@ -181,7 +183,8 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         // run one way or the other), and every lane must lie in it. A batch whose image rows
         // cross the texture's rows stops looking after its first miss: there the test alone
         // would cost more than the runs save.
-        if self.try_runs.get() {
+        let try_runs = &self.try_runs[coarser as usize];
+        if try_runs.get() {
             let first_lane = _mm_cvtsi128_si32(_mm512_castsi512_si128(at));
             let last_lane = _mm_extract_epi32::<3>(_mm512_extracti32x4_epi32::<3>(at));
             let first_at = first_lane.min(last_lane);
@@ -207,7 +210,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
                     _mm512_permutex2var_epi32(low, next, high),
                 );
             }
-            self.try_runs.set(false);
+            try_runs.set(false);
         }
         let base = texels.as_ptr().cast::<i64>();
         // SAFETY: per the contract, both texels of every pair are inside the buffer; the
@@ -243,6 +246,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     #[inline(always)]
     unsafe fn bilinear(
         &self,
+        coarser: bool,
         level: __m512i,
         (width, height, offset): (__m512i, __m512i, __m512i),
         x: __m512i,
@@ -280,8 +284,14 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             let start = _mm512_add_epi32(_mm512_add_epi32(offset, one), x0);
             let stride = _mm512_add_epi32(width, _mm512_set1_epi32(2));
             // Both pairs lie inside the buffer (see above), as `pairs` requires.
-            let (a, b) = self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y0, stride)));
-            let (c, d) = self.pairs(_mm512_add_epi32(start, _mm512_mullo_epi32(y1, stride)));
+            let (a, b) = self.pairs(
+                coarser,
+                _mm512_add_epi32(start, _mm512_mullo_epi32(y0, stride)),
+            );
+            let (c, d) = self.pairs(
+                coarser,
+                _mm512_add_epi32(start, _mm512_mullo_epi32(y1, stride)),
+            );
             Self::lerp(Self::lerp(a, b, fx), Self::lerp(c, d, fx), fy)
         }
     }
@@ -325,7 +335,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             _mm512_set1_epi32(t.offset[t.top_level]),
         );
         // SAFETY: this function enables AVX-512 F and BW.
-        let finer = unsafe { self.bilinear(level, (width, height, offset), x, y) };
+        let finer = unsafe { self.bilinear(false, level, (width, height, offset), x, y) };
         // Magnified texture or the top level: every blend is 0, and the lerp would return
         // `finer` exactly; skip the coarser level's gathers.
         if _mm512_test_epi32_mask(blend, blend) == 0 {
@@ -337,7 +347,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             coarser_offset,
         );
         // SAFETY: as for `finer`.
-        let coarser = unsafe { self.bilinear(coarser_level, coarser_size, x, y) };
+        let coarser = unsafe { self.bilinear(true, coarser_level, coarser_size, x, y) };
         Self::lerp(finer, coarser, blend)
     }
 }
