@@ -25,9 +25,9 @@ use std::arch::x86_64::{
     _mm256_storeu_si256, _mm256_sub_epi32, _mm256_testz_si256,
 };
 
-use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
+use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE, RunSearch};
 
-/// Texels in the two vectors a coherent group's texels are permuted from.
+/// Texels in the two vectors a run's texels are permuted from.
 const RUN: usize = 16;
 
 // The level table's in-register lookup reads sixteen entries.
@@ -86,10 +86,7 @@ fn sample_batch_avx2<const WRAP: bool>(
 /// The texture's tables, as pointers for the gathers.
 struct Kernel<'a, const WRAP: bool> {
     texture: &'a MipTexture,
-    /// Whether to look for runs of texels (see [`Kernel::pairs`]), in the finer and the coarser
-    /// of the two levels: the coarser's texels lie twice as close, so it may find runs where
-    /// the finer does not.
-    try_runs: [std::cell::Cell<bool>; 2],
+    runs: RunSearch,
 }
 
 impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
@@ -98,7 +95,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         assert!(texture.texels.len() <= i32::MAX as usize);
         Self {
             texture,
-            try_runs: [std::cell::Cell::new(true), std::cell::Cell::new(true)],
+            runs: RunSearch::new(),
         }
     }
 
@@ -238,9 +235,8 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         unsafe {
             // As in the AVX-512 kernel: a row's neighbouring pixels often read one run of
             // texels, which two loads and a permute per half fetch with less latency than the
-            // gathers; a batch stops looking after its first miss.
-            let try_runs = &self.try_runs[coarser as usize];
-            if try_runs.get() {
+            // gathers ([`RunSearch`] says which levels are still searched).
+            if self.runs.active(coarser) {
                 let first_lane = _mm256_extract_epi32::<0>(first);
                 let last_lane = _mm256_extract_epi32::<7>(first);
                 let run_start = first_lane.min(last_lane);
@@ -251,12 +247,9 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
                 );
                 // Both inside 0..16: no bit above the lowest four set, in either.
                 let outside = _mm256_or_si256(i, j);
-                if _mm256_testz_si256(outside, _mm256_set1_epi32(!(RUN as i32 - 1))) != 0
-                    && usize::try_from(run_start).is_ok_and(|start| start + RUN <= texels.len())
-                {
-                    #[cfg(test)]
-                    super::RUNS_READ.with(|runs| runs.set(runs.get() + 1));
-                    let run = texels.as_ptr().add(run_start as usize);
+                let inside = _mm256_testz_si256(outside, _mm256_set1_epi32(!(RUN as i32 - 1))) != 0;
+                if let Some(start) = self.runs.run(coarser, inside, run_start, RUN, texels.len()) {
+                    let run = texels.as_ptr().add(start);
                     let low = _mm256_loadu_si256(run.cast::<__m256i>());
                     let high = _mm256_loadu_si256(run.add(8).cast::<__m256i>());
                     let upper_half = _mm256_set1_epi32(7);
@@ -269,7 +262,6 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
                     };
                     return (pick(i), pick(j));
                 }
-                try_runs.set(false);
             }
             let base = texels.as_ptr().cast::<i32>();
             (

@@ -26,13 +26,13 @@ use std::arch::x86_64::{
     _mm512_storeu_si512, _mm512_sub_epi32, _mm512_test_epi32_mask,
 };
 
-use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE};
+use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE, RunSearch};
 
 /// Lanes of a vector.
 const LANES: usize = 16;
 
-/// Texels in the two vectors a coherent group's pairs are permuted from.
-const COHERENT_RUN: usize = 2 * LANES;
+/// Texels in the two vectors a run's pairs are permuted from.
+const RUN: usize = 2 * LANES;
 
 // The level table's in-register lookup reads sixteen entries.
 const _: () = assert!(MAX_LEVELS >= LANES);
@@ -107,10 +107,7 @@ fn sample_batch_avx512<const WRAP: bool>(
 /// The texture's tables, as pointers for the gathers.
 struct Kernel<'a, const WRAP: bool> {
     texture: &'a MipTexture,
-    /// Whether to look for runs of texels (see [`Kernel::pairs`]), in the finer and the coarser
-    /// of the two levels: the coarser's texels lie twice as close, so it may find runs where
-    /// the finer does not.
-    try_runs: [std::cell::Cell<bool>; 2],
+    runs: RunSearch,
 }
 
 impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
@@ -119,7 +116,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         assert!(texture.texels.len() <= i32::MAX as usize);
         Self {
             texture,
-            try_runs: [std::cell::Cell::new(true), std::cell::Cell::new(true)],
+            runs: RunSearch::new(),
         }
     }
 
@@ -180,37 +177,33 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         // (a camera whose rows run along the deck's axes): when all sixteen pairs lie in a run
         // of 32 texels, two loads and two permutes fetch the same texels as the gathers, with
         // less latency. The run starts at the first or the last lane's pair (a row's texels
-        // run one way or the other), and every lane must lie in it. A batch whose image rows
-        // cross the texture's rows stops looking after its first miss: there the test alone
-        // would cost more than the runs save.
-        let try_runs = &self.try_runs[coarser as usize];
-        if try_runs.get() {
+        // run one way or the other), and every lane must lie in it; [`RunSearch`] says which
+        // levels are still searched.
+        if self.runs.active(coarser) {
             let first_lane = _mm_cvtsi128_si32(_mm512_castsi512_si128(at));
             let last_lane = _mm_extract_epi32::<3>(_mm512_extracti32x4_epi32::<3>(at));
             let first_at = first_lane.min(last_lane);
             let index = _mm512_sub_epi32(at, _mm512_set1_epi32(first_at));
-            let in_run = _mm512_cmple_epu32_mask(index, _mm512_set1_epi32(COHERENT_RUN as i32 - 2));
-            if in_run == u16::MAX
-                && usize::try_from(first_at).is_ok_and(|first| first + COHERENT_RUN <= texels.len())
+            let in_run = _mm512_cmple_epu32_mask(index, _mm512_set1_epi32(RUN as i32 - 2));
+            if let Some(start) =
+                self.runs
+                    .run(coarser, in_run == u16::MAX, first_at, RUN, texels.len())
             {
-                // SAFETY: the run `first_at..first_at + 32` lies inside the buffer (checked); each
+                // SAFETY: the run `start..start + 32` lies inside the buffer (checked); each
                 // lane's pair is inside the run.
                 let (low, high) = unsafe {
-                    let run = texels.as_ptr().add(first_at as usize);
+                    let run = texels.as_ptr().add(start);
                     (
                         _mm512_loadu_si512(run.cast::<__m512i>()),
                         _mm512_loadu_si512(run.add(LANES).cast::<__m512i>()),
                     )
                 };
-                #[cfg(test)]
-                super::RUNS_READ.with(|runs| runs.set(runs.get() + 1));
                 let next = _mm512_add_epi32(index, _mm512_set1_epi32(1));
                 return (
                     _mm512_permutex2var_epi32(low, index, high),
                     _mm512_permutex2var_epi32(low, next, high),
                 );
             }
-            try_runs.set(false);
         }
         let base = texels.as_ptr().cast::<i64>();
         // SAFETY: per the contract, both texels of every pair are inside the buffer; the

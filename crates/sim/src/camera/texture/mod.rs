@@ -27,6 +27,53 @@ thread_local! {
     static RUNS_READ: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
+/// The vector kernels' search for runs of texels in one batch: a group whose texels all lie in
+/// one run of a texture row is read with loads and permutes instead of gathers. Each of the two
+/// levels a sample blends (finer, coarser) is searched until its first miss: after one, the
+/// batch's image rows cross the texture's, and the test would cost more than the runs save
+/// (retrying was measured to find no further runs). The coarser level's texels lie twice as
+/// close, so it may go on finding runs where the finer does not.
+#[cfg(target_arch = "x86_64")]
+struct RunSearch([std::cell::Cell<bool>; 2]);
+
+#[cfg(target_arch = "x86_64")]
+impl RunSearch {
+    fn new() -> Self {
+        Self([const { std::cell::Cell::new(true) }; 2])
+    }
+
+    /// Whether the level (`coarser` or the finer) is still searched.
+    #[inline(always)]
+    fn active(&self, coarser: bool) -> bool {
+        self.0[usize::from(coarser)].get()
+    }
+
+    /// The run of `len` texels from `start` when every lane lies in it (`lanes_inside`) and it
+    /// lies inside the buffer of `texels` texels; otherwise `None`, and the level is no longer
+    /// searched.
+    #[inline(always)]
+    fn run(
+        &self,
+        coarser: bool,
+        lanes_inside: bool,
+        start: i32,
+        len: usize,
+        texels: usize,
+    ) -> Option<usize> {
+        let run = usize::try_from(start)
+            .ok()
+            .filter(|&start| lanes_inside && start + len <= texels);
+        match run {
+            #[cfg(test)]
+            Some(_) => RUNS_READ.with(|runs| runs.set(runs.get() + 1)),
+            #[cfg(not(test))]
+            Some(_) => {}
+            None => self.0[usize::from(coarser)].set(false),
+        }
+        run
+    }
+}
+
 /// How coordinates outside the texture are treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Addressing {
