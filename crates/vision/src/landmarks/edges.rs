@@ -1,8 +1,11 @@
 //! Step 5 of the method: sub-pixel sides. Area-sampled edge points across each polygon edge
 //! that can be a side, robust line fits through them, and their straightness (in ideal pixels,
-//! with a lens).
+//! with a lens). Each edge's fit depends on no other's: a frame's edges are fitted on rayon's
+//! threads (a square close to the camera has long sides, and their fits are most of its cost)
+//! and gathered in the polygon's order, so the result does not depend on the threads.
 
 use nalgebra::Point2;
+use rayon::prelude::*;
 
 use super::contour::cpt;
 use super::{LensMap, MAX_OUTSIDE_PX, MAX_SIDE_RMS_PX, MIN_CONTRAST, MIN_SIDE_PX, V2};
@@ -295,13 +298,32 @@ fn refine_pass(
     })
 }
 
+/// One polygon edge that may be a side, with the buffers its fit works in: each edge's fit
+/// depends on no other's, so the edges of a frame are fitted on rayon's threads.
+#[derive(Debug, Default)]
+pub(super) struct SideScratch {
+    /// Contour index range `ia..=ib` of the edge, its end vertices and their distance.
+    ia: usize,
+    ib: usize,
+    start: V2,
+    end: V2,
+    len: f64,
+    samples: Vec<Sample>,
+    values: Vec<f64>,
+    /// The fit's inlier edge points, and the same in ideal pixels (with a lens).
+    pts: Vec<V2>,
+    ideal: Vec<V2>,
+    /// The side's line, and its line in ideal pixels (with a lens); `None` if it is no side.
+    fit: Option<(Line, Option<Line>)>,
+}
+
 /// Measures every polygon edge that can be a side of the square; accepted ones go to `edges`
-/// with their inlier points appended to `edge_pts`.
+/// with their inlier points appended to `edge_pts`, in the polygon's order.
 pub(super) fn measure_sides(
     img: &Img,
     contour: &[(isize, isize)],
     vertices: &[usize],
-    bufs: &mut FitBufs,
+    scratch: &mut Vec<SideScratch>,
     edges: &mut Vec<Edge>,
     (edge_pts, edge_ideal_pts): (&mut Vec<V2>, &mut Vec<V2>),
     lens: Option<&dyn LensMap>,
@@ -313,6 +335,8 @@ pub(super) fn measure_sides(
     let m = vertices.len();
     let (wm, hm) = (img.w as isize - 1, img.h as isize - 1);
     let on_image_edge = |(u, v): (isize, isize)| u == 0 || v == 0 || u == wm || v == hm;
+    // The polygon edges long enough to be sides and not mostly on the image border.
+    let mut candidates = 0;
     for k in 0..m {
         let ia = vertices[k];
         let ib = if k + 1 < m {
@@ -330,76 +354,37 @@ pub(super) fn measure_sides(
         if 2 * on_border > ib - ia + 1 {
             continue;
         }
-        // Initial line from the central boundary pixels, moved out by ~0.3 px because boundary
-        // pixels lie on the red side of the edge.
-        let skip = (ib - ia) / 10;
-        bufs.pts.clear();
-        bufs.pts
-            .extend((ia + skip..=ib - skip).map(|i| cpt(contour, i)));
-        let dir = (end - start) / len;
-        let Some(mut guide) = fit_line(bufs.pts, V2::new(-dir.y, dir.x)) else {
-            continue;
-        };
-        guide.p += guide.n * 0.3;
-        // Stay clear of the neighbouring side or an occluder near both ends; where the side runs
-        // into the image border there is nothing to avoid (windows are kept inside the image).
-        let margin = (0.08 * len).max(6.0);
-        let end_margin = |i: usize| {
-            if on_image_edge(contour[i % n]) {
-                1.0
-            } else {
-                margin
-            }
-        };
-        let t0 = (start - guide.p).dot(&guide.d) + end_margin(ia);
-        let t1 = (end - guide.p).dot(&guide.d) - end_margin(ib);
-        if (t1 - t0).is_nan() || t1 - t0 < 6.0 {
-            continue;
+        if scratch.len() == candidates {
+            scratch.push(SideScratch::default());
         }
-        // Wide windows first; narrower or lopsided ones where the red band inside the edge is
-        // thinner than that (a distant target: the tags come within 4 px of the edge).
-        let Some((first, window)) = FIRST_PASS_WINDOWS.into_iter().find_map(|window| {
-            refine_pass(img, &guide, (t0, t1), window, bufs).map(|f| (f, window))
-        }) else {
+        let side = &mut scratch[candidates];
+        (side.ia, side.ib, side.start, side.end, side.len) = (ia, ib, start, end, len);
+        candidates += 1;
+    }
+    let fit = |side: &mut SideScratch| fit_side(img, contour, lens, side);
+    let sides = &mut scratch[..candidates];
+    if sides.len() > 1 {
+        sides.par_iter_mut().for_each(fit);
+    } else {
+        sides.iter_mut().for_each(fit);
+    }
+    for side in sides.iter() {
+        let Some((line, ideal_line)) = side.fit else {
             continue;
         };
-        let refine_window = Window {
-            red: window.red.min(3),
-            outside: window.outside.min(3),
-        };
-        let Some(fit) = refine_pass(img, &first.line, (t0, t1), refine_window, bufs) else {
-            continue;
-        };
-        // Straightness is judged where the side is straight: in ideal pixels, with a lens
-        // (only needed when the side looks bowed in the image: the lens bends long sides).
-        let ideal = lens.map(|lens| to_ideal(bufs.pts, lens));
-        let ideal_line = ideal.as_ref().and_then(|pts| fit_line(pts, fit.line.n));
-        let rms = match (&ideal, ideal_line) {
-            (Some(pts), Some(line)) if fit.rms > MAX_SIDE_RMS_PX => rms_about(pts, &line),
-            _ => fit.rms,
-        };
-        if fit.inliers < 6 || (fit.inliers as f64) < 0.6 * fit.valid as f64 || rms > MAX_SIDE_RMS_PX
-        {
-            continue;
-        }
-        // A side of a convex square must have the whole region on its inner side.
-        let sticks_out = contour
-            .iter()
-            .any(|&(u, v)| fit.line.dist(V2::new(u as f64, v as f64)) > MAX_OUTSIDE_PX);
-        if sticks_out {
-            continue;
-        }
         let pts_lo = edge_pts.len();
-        edge_pts.extend_from_slice(bufs.pts);
+        edge_pts.extend_from_slice(&side.pts);
         let ideal_lo = edge_ideal_pts.len();
-        edge_ideal_pts.extend_from_slice(ideal.as_deref().unwrap_or_default());
+        if lens.is_some() {
+            edge_ideal_pts.extend_from_slice(&side.ideal);
+        }
         edges.push(Edge {
-            ia,
-            ib,
-            start,
-            end,
-            len,
-            line: fit.line,
+            ia: side.ia,
+            ib: side.ib,
+            start: side.start,
+            end: side.end,
+            len: side.len,
+            line,
             ideal_line,
             pts_lo,
             pts_hi: edge_pts.len(),
@@ -410,12 +395,108 @@ pub(super) fn measure_sides(
     }
 }
 
-/// Edge points in ideal pixels (points the lens cannot map are left out).
-fn to_ideal(pts: &[V2], lens: &dyn LensMap) -> Vec<V2> {
-    pts.iter()
-        .filter_map(|p| lens.ideal_from_image(Point2::new(p.x, p.y)))
-        .map(|p| p.coords)
-        .collect()
+/// Fits one polygon edge as a side: sets `side.fit` (`None` if it is no side), with its inlier
+/// points in `side.pts` (and `side.ideal`, with a lens).
+fn fit_side(
+    img: &Img,
+    contour: &[(isize, isize)],
+    lens: Option<&dyn LensMap>,
+    side: &mut SideScratch,
+) {
+    side.fit = None;
+    let SideScratch {
+        ia,
+        ib,
+        start,
+        end,
+        len,
+        samples,
+        values,
+        pts,
+        ideal,
+        fit: _,
+    } = side;
+    let (ia, ib, start, end, len) = (*ia, *ib, *start, *end, *len);
+    let n = contour.len();
+    let (wm, hm) = (img.w as isize - 1, img.h as isize - 1);
+    let on_image_edge = |(u, v): (isize, isize)| u == 0 || v == 0 || u == wm || v == hm;
+    let mut bufs = FitBufs {
+        samples,
+        values,
+        pts,
+    };
+    // Initial line from the central boundary pixels, moved out by ~0.3 px because boundary
+    // pixels lie on the red side of the edge.
+    let skip = (ib - ia) / 10;
+    bufs.pts.clear();
+    bufs.pts
+        .extend((ia + skip..=ib - skip).map(|i| cpt(contour, i)));
+    let dir = (end - start) / len;
+    let Some(mut guide) = fit_line(bufs.pts, V2::new(-dir.y, dir.x)) else {
+        return;
+    };
+    guide.p += guide.n * 0.3;
+    // Stay clear of the neighbouring side or an occluder near both ends; where the side runs
+    // into the image border there is nothing to avoid (windows are kept inside the image).
+    let margin = (0.08 * len).max(6.0);
+    let end_margin = |i: usize| {
+        if on_image_edge(contour[i % n]) {
+            1.0
+        } else {
+            margin
+        }
+    };
+    let t0 = (start - guide.p).dot(&guide.d) + end_margin(ia);
+    let t1 = (end - guide.p).dot(&guide.d) - end_margin(ib);
+    if (t1 - t0).is_nan() || t1 - t0 < 6.0 {
+        return;
+    }
+    // Wide windows first; narrower or lopsided ones where the red band inside the edge is
+    // thinner than that (a distant target: the tags come within 4 px of the edge).
+    let Some((first, window)) = FIRST_PASS_WINDOWS.into_iter().find_map(|window| {
+        refine_pass(img, &guide, (t0, t1), window, &mut bufs).map(|f| (f, window))
+    }) else {
+        return;
+    };
+    let refine_window = Window {
+        red: window.red.min(3),
+        outside: window.outside.min(3),
+    };
+    let Some(fit) = refine_pass(img, &first.line, (t0, t1), refine_window, &mut bufs) else {
+        return;
+    };
+    // Straightness is judged where the side is straight: in ideal pixels, with a lens
+    // (only needed when the side looks bowed in the image: the lens bends long sides).
+    let ideal = lens.map(|lens| {
+        to_ideal(bufs.pts, lens, ideal);
+        &ideal[..]
+    });
+    let ideal_line = ideal.and_then(|pts| fit_line(pts, fit.line.n));
+    let rms = match (ideal, ideal_line) {
+        (Some(pts), Some(line)) if fit.rms > MAX_SIDE_RMS_PX => rms_about(pts, &line),
+        _ => fit.rms,
+    };
+    if fit.inliers < 6 || (fit.inliers as f64) < 0.6 * fit.valid as f64 || rms > MAX_SIDE_RMS_PX {
+        return;
+    }
+    // A side of a convex square must have the whole region on its inner side.
+    let sticks_out = contour
+        .iter()
+        .any(|&(u, v)| fit.line.dist(V2::new(u as f64, v as f64)) > MAX_OUTSIDE_PX);
+    if sticks_out {
+        return;
+    }
+    side.fit = Some((fit.line, ideal_line));
+}
+
+/// Edge points in ideal pixels into `ideal` (points the lens cannot map are left out).
+fn to_ideal(pts: &[V2], lens: &dyn LensMap, ideal: &mut Vec<V2>) {
+    ideal.clear();
+    ideal.extend(
+        pts.iter()
+            .filter_map(|p| lens.ideal_from_image(Point2::new(p.x, p.y)))
+            .map(|p| p.coords),
+    );
 }
 
 /// RMS distance of `pts` from `line`.

@@ -71,7 +71,7 @@ use std::fmt;
 use components::{Component, label_runs, largest_component};
 use contour::{orient_ccw_on_screen, simplify_closed, trace_outer};
 use corners::{corners_from_sides, flag_red_beyond_sides};
-use edges::{Edge, FitBufs, Img, Sample, measure_sides};
+use edges::{Edge, Img, SideScratch, measure_sides};
 use mask::{RedTest, Run};
 use sides::group_sides;
 
@@ -185,11 +185,10 @@ pub struct LandmarkScratch {
     stack: Vec<(usize, usize)>,
     vertices: Vec<usize>,
     edges: Vec<Edge>,
-    samples: Vec<Sample>,
+    sides: Vec<SideScratch>,
     pts: Vec<V2>,
     edge_pts: Vec<V2>,
     edge_ideal_pts: Vec<V2>,
-    values: Vec<f64>,
 }
 
 /// Douglas–Peucker tolerance, pixels. Digitised straight edges deviate < ~1.5 px.
@@ -229,8 +228,9 @@ const MIN_OTHER_RED_PX: usize = 3;
 
 /// The lens between image pixels and ideal (distortion-free) pixels: with it, the square's
 /// sides, straight in ideal pixels but bowed by the lens in the image, are tested for
-/// straightness and fitted where they are straight.
-pub trait LensMap {
+/// straightness and fitted where they are straight. `Sync`: the sides are fitted on rayon's
+/// threads, each through the same lens.
+pub trait LensMap: Sync {
     /// The ideal pixel of an image pixel; `None` where the lens cannot be inverted.
     fn ideal_from_image(&self, pixel: Point2<f64>) -> Option<Point2<f64>>;
     /// The image pixel of an ideal pixel; `None` outside the lens model.
@@ -278,11 +278,10 @@ pub fn detect_red_square_through(
         stack,
         vertices,
         edges,
-        samples,
+        sides,
         pts,
         edge_pts,
         edge_ideal_pts,
-        values,
     } = scratch;
 
     let test = RedTest::new(&config.red);
@@ -332,16 +331,11 @@ pub fn detect_red_square_through(
         h: image.height,
         px: image.pixels,
     };
-    let mut bufs = FitBufs {
-        samples,
-        values,
-        pts,
-    };
     measure_sides(
         &img,
         contour,
         vertices,
-        &mut bufs,
+        sides,
         edges,
         (edge_pts, edge_ideal_pts),
         lens,
@@ -349,7 +343,7 @@ pub fn detect_red_square_through(
     if edges.is_empty() {
         return Ok(Some(square));
     }
-    let Some(mut sides) = group_sides(edges, edge_pts, contour, bufs.pts) else {
+    let Some(mut sides) = group_sides(edges, edge_pts, contour, pts) else {
         return Ok(Some(square));
     };
     flag_red_beyond_sides(&mut sides, edges, &comp);

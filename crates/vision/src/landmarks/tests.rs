@@ -384,6 +384,72 @@ fn scratch_reuse_gives_identical_results() {
     }
 }
 
+/// The sides are fitted on rayon's threads: on one thread or several, through a lens or not,
+/// the corners are the same to the bit (a large square, whose long sides are split across the
+/// threads, and one cut by the border).
+#[test]
+fn sides_fitted_on_any_number_of_threads_give_identical_corners() {
+    /// A lens that scales about the image centre: straight lines stay straight.
+    struct Scaling;
+    impl LensMap for Scaling {
+        fn ideal_from_image(&self, p: Point2<f64>) -> Option<Point2<f64>> {
+            Some(Point2::new(
+                320.0 + 1.01 * (p.x - 320.0),
+                240.0 + 1.01 * (p.y - 240.0),
+            ))
+        }
+        fn image_from_ideal(&self, p: Point2<f64>) -> Option<Point2<f64>> {
+            Some(Point2::new(
+                320.0 + (p.x - 320.0) / 1.01,
+                240.0 + (p.y - 240.0) / 1.01,
+            ))
+        }
+    }
+    let scenes = [
+        scene(
+            &square(V2::new(321.3, 238.6), 380.0, 12.0),
+            7,
+            2.0,
+            Ground::Deck,
+        ),
+        scene(
+            &square(V2::new(90.0, 400.0), 260.0, 28.0),
+            8,
+            2.0,
+            Ground::Deck,
+        ),
+    ];
+    let cfg = LandmarkConfig::default();
+    let pool = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    };
+    let (one, three) = (pool(1), pool(3));
+    for sc in &scenes {
+        let px = render(sc);
+        let img = RgbImageRef {
+            width: 640,
+            height: 480,
+            pixels: &px,
+        };
+        for lens in [None, Some(&Scaling as &dyn LensMap)] {
+            let detect_on = |pool: &rayon::ThreadPool| {
+                pool.install(|| {
+                    detect_red_square_through(&img, &cfg, &mut LandmarkScratch::default(), lens)
+                })
+                .unwrap()
+            };
+            let serial = detect_on(&one);
+            let parallel = detect_on(&three);
+            assert_eq!(serial, parallel);
+            let corners = serial.map_or(0, |s| s.corners_px.iter().flatten().count());
+            assert!(corners >= 2, "too few corners to compare: {serial:?}");
+        }
+    }
+}
+
 /// Random occluders and border cuts together: a reported corner must always be a true corner
 /// that is in the image and not under the occluder (0.3 px). `LM_STRESS=n` runs n scenes.
 #[test]
