@@ -18,12 +18,12 @@ use std::arch::x86_64::{
     _mm512_add_epi32, _mm512_and_si512, _mm512_castsi512_si128, _mm512_castsi512_si256,
     _mm512_cmple_epu32_mask, _mm512_cvttps_epi32, _mm512_extracti32x4_epi32,
     _mm512_extracti64x4_epi64, _mm512_i32gather_epi32, _mm512_i32gather_epi64, _mm512_loadu_ps,
-    _mm512_loadu_si512, _mm512_mask_storeu_epi32, _mm512_maskz_loadu_ps, _mm512_max_epi32,
-    _mm512_max_ps, _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi16,
-    _mm512_mullo_epi32, _mm512_or_si512, _mm512_permutex2var_epi32, _mm512_permutexvar_epi32,
-    _mm512_set_epi32, _mm512_set1_epi32, _mm512_set1_ps, _mm512_slli_epi32, _mm512_srai_epi32,
-    _mm512_srav_epi32, _mm512_srli_epi16, _mm512_srli_epi32, _mm512_srlv_epi32,
-    _mm512_storeu_si512, _mm512_sub_epi32, _mm512_test_epi32_mask,
+    _mm512_loadu_si512, _mm512_mask_blend_epi32, _mm512_mask_storeu_epi32, _mm512_maskz_loadu_ps,
+    _mm512_max_epi32, _mm512_max_ps, _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps,
+    _mm512_mullo_epi16, _mm512_mullo_epi32, _mm512_or_si512, _mm512_permutex2var_epi32,
+    _mm512_permutexvar_epi32, _mm512_set_epi32, _mm512_set1_epi32, _mm512_set1_ps,
+    _mm512_slli_epi32, _mm512_srai_epi32, _mm512_srav_epi32, _mm512_srli_epi16, _mm512_srli_epi32,
+    _mm512_srlv_epi32, _mm512_storeu_si512, _mm512_sub_epi32, _mm512_test_epi32_mask,
 };
 
 use super::{COORDINATE_LIMIT, FRACTION_BITS, LOD_LIMIT, MAX_LEVELS, MipTexture, ONE, RunSearch};
@@ -167,7 +167,7 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
 
     /// The texel pairs `(x, x + 1)` at indices `at` into the buffer: sixteen of the first and
     /// sixteen of the second, in lane order, from one run of 32 texels when they all lie in
-    /// one, else from two 64-bit gathers of eight pairs.
+    /// one, from two runs when they lie in two, else from two 64-bit gathers of eight pairs.
     ///
     /// Safety: every lane's `at` and `at + 1` must index the buffer.
     #[target_feature(enable = "avx512f,avx512bw")]
@@ -177,7 +177,8 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         // (a camera whose rows run along the deck's axes): when all sixteen pairs lie in a run
         // of 32 texels, two loads and two permutes fetch the same texels as the gathers, with
         // less latency. The run starts at the first or the last lane's pair (a row's texels
-        // run one way or the other), and every lane must lie in it; [`RunSearch`] says which
+        // run one way or the other), and every lane must lie in it; else a group that crosses
+        // from one texture row to the next may lie in two runs. [`RunSearch`] says which
         // levels are still searched.
         if self.runs.active(coarser) {
             let first_lane = _mm_cvtsi128_si32(_mm512_castsi512_si128(at));
@@ -185,25 +186,18 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             let first_at = first_lane.min(last_lane);
             let index = _mm512_sub_epi32(at, _mm512_set1_epi32(first_at));
             let in_run = _mm512_cmple_epu32_mask(index, _mm512_set1_epi32(RUN as i32 - 2));
-            if let Some(start) =
-                self.runs
-                    .run(coarser, in_run == u16::MAX, first_at, RUN, texels.len())
-            {
-                // SAFETY: the run `start..start + 32` lies inside the buffer (checked); each
-                // lane's pair is inside the run.
-                let (low, high) = unsafe {
-                    let run = texels.as_ptr().add(start);
-                    (
-                        _mm512_loadu_si512(run.cast::<__m512i>()),
-                        _mm512_loadu_si512(run.add(LANES).cast::<__m512i>()),
-                    )
-                };
-                let next = _mm512_add_epi32(index, _mm512_set1_epi32(1));
-                return (
-                    _mm512_permutex2var_epi32(low, index, high),
-                    _mm512_permutex2var_epi32(low, next, high),
-                );
+            if in_run == u16::MAX {
+                if let Some(start) = RunSearch::inside(first_at, RUN, texels.len()) {
+                    self.runs.read();
+                    // SAFETY: the run lies inside the buffer (checked); each lane's pair is
+                    // inside the run.
+                    return unsafe { self.pairs_in_run(start, index) };
+                }
+            } else if let Some(pairs) = self.pairs_in_two_runs(at, first_lane, last_lane) {
+                self.runs.read_two();
+                return pairs;
             }
+            self.runs.stop(coarser);
         }
         let base = texels.as_ptr().cast::<i64>();
         // SAFETY: per the contract, both texels of every pair are inside the buffer; the
@@ -221,6 +215,85 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
             _mm512_permutex2var_epi32(low, even, high),
             _mm512_permutex2var_epi32(low, odd, high),
         )
+    }
+
+    /// The pairs at `index` (each in 0..=30) into the run of 32 texels from `start`.
+    ///
+    /// Safety: the run must lie inside the buffer.
+    #[target_feature(enable = "avx512f,avx512bw")]
+    unsafe fn pairs_in_run(&self, start: usize, index: __m512i) -> (__m512i, __m512i) {
+        // SAFETY: the run `start..start + 32` lies inside the buffer (the contract).
+        let (low, high) = unsafe { self.load_run(start) };
+        let next = _mm512_add_epi32(index, _mm512_set1_epi32(1));
+        (
+            _mm512_permutex2var_epi32(low, index, high),
+            _mm512_permutex2var_epi32(low, next, high),
+        )
+    }
+
+    /// The 32 texels from `start`, in two vectors.
+    ///
+    /// Safety: `start..start + 32` must lie inside the buffer.
+    #[target_feature(enable = "avx512f,avx512bw")]
+    unsafe fn load_run(&self, start: usize) -> (__m512i, __m512i) {
+        // SAFETY: the contract.
+        unsafe {
+            let run = self.texture.texels.as_ptr().add(start);
+            (
+                _mm512_loadu_si512(run.cast::<__m512i>()),
+                _mm512_loadu_si512(run.add(LANES).cast::<__m512i>()),
+            )
+        }
+    }
+
+    /// The pairs at `at` from two runs of 32 texels, when every pair lies in one of them: a
+    /// group whose pixels cross from one texture row to the next. The first lane's pair is at
+    /// one end of the first run and the last lane's at the other end of the second, the ends
+    /// the way the first two lanes' pairs run.
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn pairs_in_two_runs(
+        &self,
+        at: __m512i,
+        first_lane: i32,
+        last_lane: i32,
+    ) -> Option<(__m512i, __m512i)> {
+        let texels = self.texture.texels.len();
+        let last = _mm512_set1_epi32(RUN as i32 - 2);
+        let second_lane = _mm_extract_epi32::<1>(_mm512_castsi512_si128(at));
+        let (first_start, second_start) = if second_lane >= first_lane {
+            (first_lane, last_lane - (RUN as i32 - 2))
+        } else {
+            (first_lane - (RUN as i32 - 2), last_lane)
+        };
+        let first_index = _mm512_sub_epi32(at, _mm512_set1_epi32(first_start));
+        let in_first = _mm512_cmple_epu32_mask(first_index, last);
+        let second_index = _mm512_sub_epi32(at, _mm512_set1_epi32(second_start));
+        let in_second = _mm512_cmple_epu32_mask(second_index, last);
+        if in_first | in_second != u16::MAX {
+            return None;
+        }
+        let first = RunSearch::inside(first_start, RUN, texels)?;
+        let second = RunSearch::inside(second_start, RUN, texels)?;
+        // SAFETY: both runs lie inside the buffer (checked); each lane's pair lies in the
+        // first run or the second, from which the blend takes it (the other's permute reads
+        // registers only).
+        let ((first_low, first_high), (second_low, second_high)) =
+            unsafe { (self.load_run(first), self.load_run(second)) };
+        let one = _mm512_set1_epi32(1);
+        let pick = |first_index: __m512i, second_index: __m512i| {
+            _mm512_mask_blend_epi32(
+                in_first,
+                _mm512_permutex2var_epi32(second_low, second_index, second_high),
+                _mm512_permutex2var_epi32(first_low, first_index, first_high),
+            )
+        };
+        Some((
+            pick(first_index, second_index),
+            pick(
+                _mm512_add_epi32(first_index, one),
+                _mm512_add_epi32(second_index, one),
+            ),
+        ))
     }
 
     /// Bilinear samples at finest-level coordinates in 1/256 texel, of the level whose size

@@ -25,14 +25,18 @@ thread_local! {
     /// Groups of texels the vector kernels read as one run on this thread (the tests check
     /// that the path is taken).
     static RUNS_READ: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    /// Of those, the groups read from two runs (the AVX-512 kernel's).
+    static TWO_RUNS_READ: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
 /// The vector kernels' search for runs of texels in one batch: a group whose texels all lie in
-/// one run of a texture row is read with loads and permutes instead of gathers. Each of the two
+/// one run of a texture row is read with loads and permutes instead of gathers, and on AVX-512
+/// also a group whose texels lie in two runs (its pixels cross from one texture row to the
+/// next, as a camera turned a few degrees from the deck's axes sees them). Each of the two
 /// levels a sample blends (finer, coarser) is searched until its first miss: after one, the
-/// batch's image rows cross the texture's, and the test would cost more than the runs save
-/// (retrying was measured to find no further runs). The coarser level's texels lie twice as
-/// close, so it may go on finding runs where the finer does not.
+/// batch's image rows cross the texture's rows too steeply, and the test would cost more than
+/// the runs save. The coarser level's texels lie twice as close, so it may go on finding runs
+/// where the finer does not.
 #[cfg(target_arch = "x86_64")]
 struct RunSearch([std::cell::Cell<bool>; 2]);
 
@@ -60,17 +64,41 @@ impl RunSearch {
         len: usize,
         texels: usize,
     ) -> Option<usize> {
-        let run = usize::try_from(start)
-            .ok()
-            .filter(|&start| lanes_inside && start + len <= texels);
+        let run = Self::inside(start, len, texels).filter(|_| lanes_inside);
         match run {
-            #[cfg(test)]
-            Some(_) => RUNS_READ.with(|runs| runs.set(runs.get() + 1)),
-            #[cfg(not(test))]
-            Some(_) => {}
-            None => self.0[usize::from(coarser)].set(false),
+            Some(_) => self.read(),
+            None => self.stop(coarser),
         }
         run
+    }
+
+    /// The run of `len` texels from `start` if it lies inside the buffer of `texels` texels.
+    #[inline(always)]
+    fn inside(start: i32, len: usize, texels: usize) -> Option<usize> {
+        usize::try_from(start)
+            .ok()
+            .filter(|&start| start + len <= texels)
+    }
+
+    /// Notes a group read from runs (counted in tests).
+    #[inline(always)]
+    fn read(&self) {
+        #[cfg(test)]
+        RUNS_READ.with(|runs| runs.set(runs.get() + 1));
+    }
+
+    /// Notes a group read from two runs (counted in tests).
+    #[inline(always)]
+    fn read_two(&self) {
+        self.read();
+        #[cfg(test)]
+        TWO_RUNS_READ.with(|runs| runs.set(runs.get() + 1));
+    }
+
+    /// Stops searching the level (`coarser` or the finer) for the rest of the batch.
+    #[inline(always)]
+    fn stop(&self, coarser: bool) {
+        self.0[usize::from(coarser)].set(false);
     }
 }
 
@@ -611,6 +639,78 @@ mod tests {
                 runs_read[1] > 100,
                 "{} AVX2 groups read as runs",
                 runs_read[1]
+            );
+        }
+    }
+
+    #[test]
+    fn slanted_rows_of_texels_read_as_two_runs_match_single_samples() {
+        // Batches that drift across texture rows, as an image row a few degrees off the deck's
+        // axes reads them: most groups of sixteen cross from one row to the next, whose pairs
+        // the AVX-512 kernel takes from two runs. Forward and backward, rows up and down,
+        // clamped and wrapped, on every level, with and without the coarser level's blend.
+        let mut read = [0; 2];
+        for texture in [
+            random_texture(61, 40, Addressing::Clamp),
+            random_texture(64, 32, Addressing::Wrap),
+        ] {
+            for level in 0..=texture.top_level {
+                let texel = (1u32 << level) as f32;
+                let (width, height) = (
+                    texture.width[level] as f32 * texel,
+                    texture.height[level] as f32 * texel,
+                );
+                for (start, step, drift) in [
+                    (-2.0, 0.9, 0.06),
+                    (0.3 * width, 1.0, -0.05),
+                    (width + 1.0, -0.8, 0.04),
+                    (0.7 * width, -1.0, -0.07),
+                ] {
+                    for blend in [0.0, 0.5] {
+                        let count = 96;
+                        let u: Vec<f32> = (0..count)
+                            .map(|k| start + k as f32 * step * texel)
+                            .collect();
+                        let v: Vec<f32> = (0..count)
+                            .map(|k| 0.5 * height + (k as f32 - 48.0) * drift * texel)
+                            .collect();
+                        let lod = vec![level as f32 + blend; count];
+                        let singles: Vec<u32> = (0..count)
+                            .map(|k| texture.sample(u[k], v[k], lod[k]))
+                            .collect();
+                        for cap in [Vectors::Avx512, Vectors::Avx2, Vectors::Portable] {
+                            let mut batch = vec![0; count];
+                            let (runs, two) = (
+                                RUNS_READ.with(std::cell::Cell::get),
+                                TWO_RUNS_READ.with(std::cell::Cell::get),
+                            );
+                            with_vectors_up_to(cap, || {
+                                texture.sample_batch(&u, &v, &lod, &mut batch);
+                            });
+                            let two = TWO_RUNS_READ.with(std::cell::Cell::get) - two;
+                            if cap == Vectors::Avx512 {
+                                read[0] += RUNS_READ.with(std::cell::Cell::get) - runs;
+                                read[1] += two;
+                            } else {
+                                assert_eq!(two, 0, "{cap:?} reads no two runs");
+                            }
+                            assert_eq!(
+                                batch, singles,
+                                "{cap:?} path, level {level}, start {start}, step {step}, \
+                                 drift {drift}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // On a CPU with AVX-512, many groups cross rows and are read from two runs.
+        if deckland_vision::simd::widest() >= Vectors::Avx512 {
+            assert!(
+                read[1] > 100 && 3 * read[1] > read[0],
+                "{} AVX-512 groups read from runs, {} of them from two",
+                read[0],
+                read[1]
             );
         }
     }
