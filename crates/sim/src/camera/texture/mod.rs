@@ -568,77 +568,142 @@ mod tests {
         }
     }
 
+    /// Groups read from runs, by vector path.
+    #[derive(Debug, Default)]
+    struct RunsRead {
+        avx512: usize,
+        /// Of the AVX-512 kernel's, those read from two runs.
+        avx512_two: usize,
+        avx2: usize,
+    }
+
+    impl std::ops::AddAssign for RunsRead {
+        fn add_assign(&mut self, other: Self) {
+            self.avx512 += other.avx512;
+            self.avx512_two += other.avx512_two;
+            self.avx2 += other.avx2;
+        }
+    }
+
+    /// Samples a batch on every vector path (capped in turn), checks each against single
+    /// samples (`context` says which batch failed), and counts the runs each path read.
+    fn sample_on_every_path(
+        texture: &MipTexture,
+        (u, v, lod): (&[f32], &[f32], &[f32]),
+        context: &str,
+    ) -> RunsRead {
+        let singles: Vec<u32> = (0..u.len())
+            .map(|k| texture.sample(u[k], v[k], lod[k]))
+            .collect();
+        let counters = || {
+            (
+                RUNS_READ.with(std::cell::Cell::get),
+                TWO_RUNS_READ.with(std::cell::Cell::get),
+            )
+        };
+        let mut read = RunsRead::default();
+        for cap in [Vectors::Avx512, Vectors::Avx2, Vectors::Portable] {
+            let mut batch = vec![0; u.len()];
+            let before = counters();
+            with_vectors_up_to(cap, || texture.sample_batch(u, v, lod, &mut batch));
+            let after = counters();
+            let (runs, two) = (after.0 - before.0, after.1 - before.1);
+            match cap {
+                Vectors::Avx512 => {
+                    read.avx512 += runs;
+                    read.avx512_two += two;
+                }
+                Vectors::Avx2 => {
+                    read.avx2 += runs;
+                    assert_eq!(two, 0, "the AVX2 kernel reads no two runs");
+                }
+                Vectors::Portable => assert_eq!(runs, 0, "the portable loop reads no runs"),
+            }
+            assert_eq!(batch, singles, "{cap:?} path, {context}");
+        }
+        read
+    }
+
+    /// Batches of `count` lookups along straight lines through every level of each texture,
+    /// with and without the coarser level's blend, sampled on every path. `lines` gives each
+    /// level's lines from its size in finest texels and its texel: `(row, start, step,
+    /// drift)`, lookup `k` at `u = start + k · step` and `v = row · height + (k − count/2) ·
+    /// drift` (steps and drifts in the level's texels).
+    fn sample_lines(
+        textures: [MipTexture; 2],
+        count: usize,
+        lines: impl Fn(f32, f32) -> Vec<(f32, f32, f32, f32)>,
+    ) -> RunsRead {
+        let mut read = RunsRead::default();
+        for texture in textures {
+            for level in 0..=texture.top_level {
+                let texel = (1u32 << level) as f32;
+                let width = texture.width[level] as f32 * texel;
+                let height = texture.height[level] as f32 * texel;
+                for (row, start, step, drift) in lines(width, texel) {
+                    for blend in [0.0, 0.5] {
+                        let middle = (count / 2) as f32;
+                        let u: Vec<f32> = (0..count)
+                            .map(|k| start + k as f32 * step * texel)
+                            .collect();
+                        let v: Vec<f32> = (0..count)
+                            .map(|k| row * height + (k as f32 - middle) * drift * texel)
+                            .collect();
+                        let lod = vec![level as f32 + blend; count];
+                        read += sample_on_every_path(
+                            &texture,
+                            (&u, &v, &lod),
+                            &format!("level {level}, start {start}, step {step}, drift {drift}"),
+                        );
+                    }
+                }
+            }
+        }
+        read
+    }
+
     #[test]
     fn rows_of_neighbouring_texels_match_single_samples_on_every_path() {
         // Batches along texture rows, as an image row along the deck's axes reads them: runs of
         // neighbouring texels (the AVX-512 kernel's loads and permutes), forward and backward,
         // across the clamped edges and the wrapped seam, on every level up to the buffer's end,
         // and steps too long for one run (its gathers).
-        let mut runs_read = [0; 2];
-        for texture in [
-            random_texture(37, 23, Addressing::Clamp),
-            random_texture(64, 16, Addressing::Wrap),
-            random_texture(300, 5, Addressing::Clamp),
+        let mut runs_read = RunsRead::default();
+        for textures in [
+            [
+                random_texture(37, 23, Addressing::Clamp),
+                random_texture(64, 16, Addressing::Wrap),
+            ],
+            [
+                random_texture(300, 5, Addressing::Clamp),
+                random_texture(16, 8, Addressing::Wrap),
+            ],
         ] {
-            for level in 0..=texture.top_level {
-                let texel = (1u32 << level) as f32;
-                let (width, height) = (
-                    texture.width[level] as f32 * texel,
-                    texture.height[level] as f32 * texel,
-                );
-                for (row, start, step) in [
-                    (0.5, -3.0, 0.3),
-                    (0.5, -3.0, 1.0),
-                    (0.2, width - 20.0 * texel, 1.9),
-                    (0.7, width + 2.0 * texel, -1.0),
-                    (0.9, 0.5 * width, -1.9),
-                    (0.5, -10.0, 3.0),
-                ] {
-                    for blend in [0.0, 0.5] {
-                        let count = 64;
-                        let u: Vec<f32> = (0..count)
-                            .map(|k| start + k as f32 * step * texel)
-                            .collect();
-                        let v = vec![row * height; count];
-                        let lod = vec![level as f32 + blend; count];
-                        let singles: Vec<u32> = (0..count)
-                            .map(|k| texture.sample(u[k], v[k], lod[k]))
-                            .collect();
-                        for cap in [Vectors::Avx512, Vectors::Avx2, Vectors::Portable] {
-                            let mut batch = vec![0; count];
-                            let before = RUNS_READ.with(std::cell::Cell::get);
-                            with_vectors_up_to(cap, || {
-                                texture.sample_batch(&u, &v, &lod, &mut batch);
-                            });
-                            let read = RUNS_READ.with(std::cell::Cell::get) - before;
-                            match cap {
-                                Vectors::Avx512 => runs_read[0] += read,
-                                Vectors::Avx2 => runs_read[1] += read,
-                                Vectors::Portable => assert_eq!(read, 0),
-                            }
-                            assert_eq!(
-                                batch, singles,
-                                "{cap:?} path, level {level}, start {start}, step {step}"
-                            );
-                        }
-                    }
-                }
-            }
+            runs_read += sample_lines(textures, 64, |width, texel| {
+                vec![
+                    (0.5, -3.0, 0.3, 0.0),
+                    (0.5, -3.0, 1.0, 0.0),
+                    (0.2, width - 20.0 * texel, 1.9, 0.0),
+                    (0.7, width + 2.0 * texel, -1.0, 0.0),
+                    (0.9, 0.5 * width, -1.9, 0.0),
+                    (0.5, -10.0, 3.0, 0.0),
+                ]
+            });
         }
         // The runs are read on every vector path the CPU has.
         let widest = deckland_vision::simd::widest();
         if widest >= Vectors::Avx512 {
             assert!(
-                runs_read[0] > 100,
+                runs_read.avx512 > 100,
                 "{} AVX-512 groups read as runs",
-                runs_read[0]
+                runs_read.avx512
             );
         }
         if widest >= Vectors::Avx2 {
             assert!(
-                runs_read[1] > 100,
+                runs_read.avx2 > 100,
                 "{} AVX2 groups read as runs",
-                runs_read[1]
+                runs_read.avx2
             );
         }
     }
@@ -649,68 +714,25 @@ mod tests {
         // axes reads them: most groups of sixteen cross from one row to the next, whose pairs
         // the AVX-512 kernel takes from two runs. Forward and backward, rows up and down,
         // clamped and wrapped, on every level, with and without the coarser level's blend.
-        let mut read = [0; 2];
-        for texture in [
+        let textures = [
             random_texture(61, 40, Addressing::Clamp),
             random_texture(64, 32, Addressing::Wrap),
-        ] {
-            for level in 0..=texture.top_level {
-                let texel = (1u32 << level) as f32;
-                let (width, height) = (
-                    texture.width[level] as f32 * texel,
-                    texture.height[level] as f32 * texel,
-                );
-                for (start, step, drift) in [
-                    (-2.0, 0.9, 0.06),
-                    (0.3 * width, 1.0, -0.05),
-                    (width + 1.0, -0.8, 0.04),
-                    (0.7 * width, -1.0, -0.07),
-                ] {
-                    for blend in [0.0, 0.5] {
-                        let count = 96;
-                        let u: Vec<f32> = (0..count)
-                            .map(|k| start + k as f32 * step * texel)
-                            .collect();
-                        let v: Vec<f32> = (0..count)
-                            .map(|k| 0.5 * height + (k as f32 - 48.0) * drift * texel)
-                            .collect();
-                        let lod = vec![level as f32 + blend; count];
-                        let singles: Vec<u32> = (0..count)
-                            .map(|k| texture.sample(u[k], v[k], lod[k]))
-                            .collect();
-                        for cap in [Vectors::Avx512, Vectors::Avx2, Vectors::Portable] {
-                            let mut batch = vec![0; count];
-                            let (runs, two) = (
-                                RUNS_READ.with(std::cell::Cell::get),
-                                TWO_RUNS_READ.with(std::cell::Cell::get),
-                            );
-                            with_vectors_up_to(cap, || {
-                                texture.sample_batch(&u, &v, &lod, &mut batch);
-                            });
-                            let two = TWO_RUNS_READ.with(std::cell::Cell::get) - two;
-                            if cap == Vectors::Avx512 {
-                                read[0] += RUNS_READ.with(std::cell::Cell::get) - runs;
-                                read[1] += two;
-                            } else {
-                                assert_eq!(two, 0, "{cap:?} reads no two runs");
-                            }
-                            assert_eq!(
-                                batch, singles,
-                                "{cap:?} path, level {level}, start {start}, step {step}, \
-                                 drift {drift}"
-                            );
-                        }
-                    }
-                }
-            }
-        }
+        ];
+        let read = sample_lines(textures, 96, |width, _| {
+            vec![
+                (0.5, -2.0, 0.9, 0.06),
+                (0.5, 0.3 * width, 1.0, -0.05),
+                (0.5, width + 1.0, -0.8, 0.04),
+                (0.5, 0.7 * width, -1.0, -0.07),
+            ]
+        });
         // On a CPU with AVX-512, many groups cross rows and are read from two runs.
         if deckland_vision::simd::widest() >= Vectors::Avx512 {
             assert!(
-                read[1] > 100 && 3 * read[1] > read[0],
+                read.avx512_two > 100 && 3 * read.avx512_two > read.avx512,
                 "{} AVX-512 groups read from runs, {} of them from two",
-                read[0],
-                read[1]
+                read.avx512,
+                read.avx512_two
             );
         }
     }
