@@ -5,7 +5,8 @@
 //! three to it). Two things change with the width: a 16-entry level table is one register
 //! permute, and whether any lane blends two levels is one mask test. Texel pairs come from
 //! 64-bit gathers, or from one run of 32 texels with two loads and permutes when a group's
-//! pairs all lie in one ([`Kernel::pairs`]).
+//! pairs all lie in one, or from two runs blended by lane when they lie in two
+//! ([`Kernel::pairs`]).
 //!
 //! `unsafe` here for the same reasons as in `avx2`: the intrinsics need AVX-512 F and BW, which
 //! [`available`] checks at run time (through `deckland_vision::simd`, whose AVX-512 has them), and the gathers read memory through raw pointers, every
@@ -247,9 +248,11 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
     }
 
     /// The pairs at `at` from two runs of 32 texels, when every pair lies in one of them: a
-    /// group whose pixels cross from one texture row to the next. The first lane's pair is at
-    /// one end of the first run and the last lane's at the other end of the second, the ends
-    /// the way the first two lanes' pairs run.
+    /// group whose pixels cross from one texture row to the next, or one row's pairs spread
+    /// over up to 62 texels. The first lane's pair is at one end of the first run and the last
+    /// lane's at the other end of the second, the ends the way the first two lanes' pairs run
+    /// (both runs centred on them when those two pairs are the same, as for steps under a
+    /// texel).
     #[target_feature(enable = "avx512f,avx512bw")]
     fn pairs_in_two_runs(
         &self,
@@ -260,10 +263,11 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         let texels = self.texture.texels.len();
         let last = _mm512_set1_epi32(RUN as i32 - 2);
         let second_lane = _mm_extract_epi32::<1>(_mm512_castsi512_si128(at));
-        let (first_start, second_start) = if second_lane >= first_lane {
-            (first_lane, last_lane - (RUN as i32 - 2))
-        } else {
-            (first_lane - (RUN as i32 - 2), last_lane)
+        let reach = RUN as i32 - 2;
+        let (first_start, second_start) = match second_lane.cmp(&first_lane) {
+            std::cmp::Ordering::Greater => (first_lane, last_lane - reach),
+            std::cmp::Ordering::Less => (first_lane - reach, last_lane),
+            std::cmp::Ordering::Equal => (first_lane - reach / 2, last_lane - reach / 2),
         };
         let first_index = _mm512_sub_epi32(at, _mm512_set1_epi32(first_start));
         let in_first = _mm512_cmple_epu32_mask(first_index, last);

@@ -22,7 +22,7 @@ use rayon::prelude::*;
 
 #[cfg(test)]
 thread_local! {
-    /// Groups of texels the vector kernels read as one run on this thread (the tests check
+    /// Groups of texels the vector kernels read from runs on this thread (the tests check
     /// that the path is taken).
     static RUNS_READ: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
     /// Of those, the groups read from two runs (the AVX-512 kernel's).
@@ -31,8 +31,9 @@ thread_local! {
 
 /// The vector kernels' search for runs of texels in one batch: a group whose texels all lie in
 /// one run of a texture row is read with loads and permutes instead of gathers, and on AVX-512
-/// also a group whose texels lie in two runs (its pixels cross from one texture row to the
-/// next, as a camera turned a few degrees from the deck's axes sees them). Each of the two
+/// also a group whose texels lie in two runs (mostly one whose pixels cross from one texture
+/// row to the next, as a camera turned a few degrees from the deck's axes sees them; also one
+/// row's texels spread wider than one run). Each of the two
 /// levels a sample blends (finer, coarser) is searched until its first miss: after one, the
 /// batch's image rows cross the texture's rows too steeply, and the test would cost more than
 /// the runs save. The coarser level's texels lie twice as close, so it may go on finding runs
@@ -666,8 +667,8 @@ mod tests {
     fn rows_of_neighbouring_texels_match_single_samples_on_every_path() {
         // Batches along texture rows, as an image row along the deck's axes reads them: runs of
         // neighbouring texels (the AVX-512 kernel's loads and permutes), forward and backward,
-        // across the clamped edges and the wrapped seam, on every level up to the buffer's end,
-        // and steps too long for one run (its gathers).
+        // across the clamped edges and the wrapped seam, on every level up to the buffer's end;
+        // steps too long for one run (two runs on AVX-512) and for two (the gathers).
         let mut runs_read = RunsRead::default();
         for textures in [
             [
@@ -687,6 +688,7 @@ mod tests {
                     (0.7, width + 2.0 * texel, -1.0, 0.0),
                     (0.9, 0.5 * width, -1.9, 0.0),
                     (0.5, -10.0, 3.0, 0.0),
+                    (0.4, 0.2 * width, -5.0, 0.0),
                 ]
             });
         }
@@ -694,9 +696,9 @@ mod tests {
         let widest = deckland_vision::simd::widest();
         if widest >= Vectors::Avx512 {
             assert!(
-                runs_read.avx512 > 100,
-                "{} AVX-512 groups read as runs",
-                runs_read.avx512
+                runs_read.avx512 - runs_read.avx512_two > 100,
+                "{} AVX-512 groups read as one run",
+                runs_read.avx512 - runs_read.avx512_two
             );
         }
         if widest >= Vectors::Avx2 {
