@@ -82,6 +82,11 @@ pub(super) struct Img<'a> {
 }
 
 impl Img<'_> {
+    /// Whether pixel `(u, v)` lies on the image's outermost rows or columns.
+    fn on_border(&self, (u, v): (isize, isize)) -> bool {
+        u == 0 || v == 0 || u == self.w as isize - 1 || v == self.h as isize - 1
+    }
+
     /// `R − G`: linear in the pixel colour, so linear in anti-aliasing coverage; high on the red
     /// paint and within a few tens of levels of zero on every non-red surface (neutral deck, blue
     /// sea and sky), so a change of background right at an edge biases the edge little.
@@ -333,8 +338,6 @@ pub(super) fn measure_sides(
     edge_ideal_pts.clear();
     let n = contour.len();
     let m = vertices.len();
-    let (wm, hm) = (img.w as isize - 1, img.h as isize - 1);
-    let on_image_edge = |(u, v): (isize, isize)| u == 0 || v == 0 || u == wm || v == hm;
     // The polygon edges long enough to be sides and not mostly on the image border.
     let mut candidates = 0;
     for k in 0..m {
@@ -350,7 +353,7 @@ pub(super) fn measure_sides(
             continue;
         }
         // Runs along the image border are where the frame cuts the region, not sides.
-        let on_border = (ia..=ib).filter(|&i| on_image_edge(contour[i % n])).count();
+        let on_border = (ia..=ib).filter(|&i| img.on_border(contour[i % n])).count();
         if 2 * on_border > ib - ia + 1 {
             continue;
         }
@@ -418,8 +421,6 @@ fn fit_side(
     } = side;
     let (ia, ib, start, end, len) = (*ia, *ib, *start, *end, *len);
     let n = contour.len();
-    let (wm, hm) = (img.w as isize - 1, img.h as isize - 1);
-    let on_image_edge = |(u, v): (isize, isize)| u == 0 || v == 0 || u == wm || v == hm;
     let mut bufs = FitBufs {
         samples,
         values,
@@ -440,7 +441,7 @@ fn fit_side(
     // into the image border there is nothing to avoid (windows are kept inside the image).
     let margin = (0.08 * len).max(6.0);
     let end_margin = |i: usize| {
-        if on_image_edge(contour[i % n]) {
+        if img.on_border(contour[i % n]) {
             1.0
         } else {
             margin

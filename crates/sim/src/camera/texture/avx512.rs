@@ -261,9 +261,10 @@ impl<'a, const WRAP: bool> Kernel<'a, WRAP> {
         last_lane: i32,
     ) -> Option<(__m512i, __m512i)> {
         let texels = self.texture.texels.len();
-        let last = _mm512_set1_epi32(RUN as i32 - 2);
-        let second_lane = _mm_extract_epi32::<1>(_mm512_castsi512_si128(at));
+        // A pair lies in a run when its index into it is at most `reach`.
         let reach = RUN as i32 - 2;
+        let last = _mm512_set1_epi32(reach);
+        let second_lane = _mm_extract_epi32::<1>(_mm512_castsi512_si128(at));
         let (first_start, second_start) = match second_lane.cmp(&first_lane) {
             std::cmp::Ordering::Greater => (first_lane, last_lane - reach),
             std::cmp::Ordering::Less => (first_lane - reach, last_lane),
