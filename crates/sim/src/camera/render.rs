@@ -609,7 +609,7 @@ impl Renderer {
             let rays = (ray_x, ray_y, footprint_scale);
             for_each_ray(full_chunk, rays, len, &mut deck_plane);
             // The sea, only in chunks that show more than the deck.
-            let all_deck = kind[..len].iter().all(|&k| k == Surface::Deck);
+            let all_deck = all_are(&kind[..len], Surface::Deck);
             let mut sea_pixel = |k: usize, rx: f32, ry: f32, scale: f32| {
                 if SEA_LEVEL {
                     // The ray in world axes meets the level sea; the deck, a freeboard above
@@ -722,13 +722,15 @@ impl Renderer {
                 }
             }
             let kinds = &kind[..n];
-            if kinds.iter().all(|&k| k == Surface::Deck) {
+            // The sea's pass may decide pixels the deck's plane left open; without it the kinds
+            // are those just tested.
+            if (all_deck && kinds.len() == len) || (!all_deck && all_are(kinds, Surface::Deck)) {
                 // The common case, all deck (or all sea): sample in place.
                 deck_lanes.sample(&self.deck, n);
                 put(chunk * CHUNK, &deck_lanes.colour[..n]);
                 continue;
             }
-            if kinds.iter().all(|&k| k == Surface::Sea) {
+            if all_are(kinds, Surface::Sea) {
                 sea_lanes.sample(&self.sea, n);
                 if EFFECTS && glint.is_some() {
                     for (colour, &level) in sea_lanes.colour[..n].iter_mut().zip(&glint_level) {
@@ -1022,6 +1024,13 @@ fn for_each_ray(
             }
         }
     }
+}
+
+/// Whether every one of `kinds` is `surface`. A fold with no early exit: the compiler compares
+/// a chunk's kinds a vector at a time, where `all` tests them one by one, a branch each.
+#[inline(always)]
+fn all_are(kinds: &[Surface], surface: Surface) -> bool {
+    kinds.iter().fold(true, |all, &k| all & (k == surface))
 }
 
 /// The sun's glint over a sea colour: toward white by `level`, most on the water's bright
