@@ -166,32 +166,42 @@ fn write_outputs(
     summary: &RunSummary,
     with_plots: bool,
 ) -> anyhow::Result<()> {
-    let csv_path = out_dir.join("trajectory.csv");
-    let mut file = PendingFile::create(&csv_path)?;
-    write_trajectory_csv(&result.records, &mut file)
-        .with_context(|| format!("cannot write {}", csv_path.display()))?;
-    file.commit()?;
-
-    if !result.estimates.is_empty() {
-        let path = out_dir.join("estimates.csv");
-        let mut file = PendingFile::create(&path)?;
-        deckland_sim::write_estimates_csv(&result.estimates, &mut file)
-            .with_context(|| format!("cannot write {}", path.display()))?;
+    // The tables and the plots are separate files: written side by side on rayon's threads.
+    let tables = || -> anyhow::Result<()> {
+        let csv_path = out_dir.join("trajectory.csv");
+        let mut file = PendingFile::create(&csv_path)?;
+        write_trajectory_csv(&result.records, &mut file)
+            .with_context(|| format!("cannot write {}", csv_path.display()))?;
         file.commit()?;
-    }
 
-    if !result.frames.is_empty() {
-        write_file(
-            &out_dir.join("vision.csv"),
-            vision_csv(&result.frames).as_bytes(),
-        )?;
-    }
+        if !result.estimates.is_empty() {
+            let path = out_dir.join("estimates.csv");
+            let mut file = PendingFile::create(&path)?;
+            deckland_sim::write_estimates_csv(&result.estimates, &mut file)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            file.commit()?;
+        }
 
+        if !result.frames.is_empty() {
+            write_file(
+                &out_dir.join("vision.csv"),
+                vision_csv(&result.frames).as_bytes(),
+            )?;
+        }
+        Ok(())
+    };
+    let plots = || -> anyhow::Result<()> {
+        if with_plots {
+            let plot_dir = out_dir.join("plots");
+            fs::create_dir_all(&plot_dir)
+                .with_context(|| format!("cannot create {}", plot_dir.display()))?;
+            plots::write_all(&plot_dir, scenario, &result.records)?;
+        }
+        Ok(())
+    };
+    let (tables, plots) = rayon::join(tables, plots);
+    tables.and(plots)?;
     if with_plots {
-        let plot_dir = out_dir.join("plots");
-        fs::create_dir_all(&plot_dir)
-            .with_context(|| format!("cannot create {}", plot_dir.display()))?;
-        plots::write_all(&plot_dir, scenario, &result.records)?;
         crate::interrupt::check()?;
     }
 

@@ -463,8 +463,22 @@ fn write_both(
     dir: &Path,
     stem: &str,
     size: (u32, u32),
+    draw_png: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> anyhow::Result<()> + Sync,
+    draw_svg: impl Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> anyhow::Result<()> + Sync,
+) -> anyhow::Result<()> {
+    // The two files are drawn on rayon's threads side by side.
+    let (png, svg) = rayon::join(
+        || write_png(dir, stem, size, &draw_png),
+        || write_svg(dir, stem, size, &draw_svg),
+    );
+    png.and(svg)
+}
+
+fn write_png(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
     draw_png: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> anyhow::Result<()>,
-    draw_svg: impl Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     let png_path = dir.join(format!("{stem}.png"));
     let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
@@ -479,8 +493,15 @@ fn write_both(
         size.1,
         image::ExtendedColorType::Rgb8,
     )
-    .with_context(|| format!("cannot write {}", png_path.display()))?;
+    .with_context(|| format!("cannot write {}", png_path.display()))
+}
 
+fn write_svg(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    draw_svg: impl Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
     let svg_path = dir.join(format!("{stem}.svg"));
     let mut svg = String::new();
     {
@@ -500,22 +521,32 @@ pub fn write_all(
     scenario: &Scenario,
     records: &[TelemetryRecord],
 ) -> anyhow::Result<()> {
+    use rayon::prelude::*;
     register_font()?;
-    for figure in figures(scenario, records) {
-        let size = (WIDTH, 60 + PANEL_HEIGHT * figure.panels.len() as u32);
-        write_both(
-            plot_dir,
-            figure.file_stem,
-            size,
-            |root| draw_figure(root, &figure).map_err(plot_error),
-            |root| draw_figure(root, &figure).map_err(plot_error),
-        )?;
-    }
-    write_both(
-        plot_dir,
-        "trajectory_3d",
-        (1000, 900),
-        |root| draw_trajectory_3d(root, scenario, records).map_err(plot_error),
-        |root| draw_trajectory_3d(root, scenario, records).map_err(plot_error),
-    )
+    // Each figure is its own files: they are drawn on rayon's threads, in any order.
+    let figures = figures(scenario, records);
+    let (panels, trajectory) = rayon::join(
+        || {
+            figures.par_iter().try_for_each(|figure| {
+                let size = (WIDTH, 60 + PANEL_HEIGHT * figure.panels.len() as u32);
+                write_both(
+                    plot_dir,
+                    figure.file_stem,
+                    size,
+                    |root| draw_figure(root, figure).map_err(plot_error),
+                    |root| draw_figure(root, figure).map_err(plot_error),
+                )
+            })
+        },
+        || {
+            write_both(
+                plot_dir,
+                "trajectory_3d",
+                (1000, 900),
+                |root| draw_trajectory_3d(root, scenario, records).map_err(plot_error),
+                |root| draw_trajectory_3d(root, scenario, records).map_err(plot_error),
+            )
+        },
+    );
+    panels.and(trajectory)
 }
