@@ -42,12 +42,12 @@ pub(super) fn label_runs(
         // Most rows hold no red; an OR-reduction (vectorised) is cheaper than scanning for runs.
         let any = mask_row.iter().fold(0u8, |acc, &m| acc | m) != 0;
         let mut u = if any { 0 } else { w };
-        while let Some(off) = mask_row[u..].iter().position(|&m| m != 0) {
-            let s = u + off;
-            let e = mask_row[s..]
-                .iter()
-                .position(|&m| m == 0)
-                .map_or(w, |k| s + k);
+        loop {
+            let s = next_byte(mask_row, u, true);
+            if s == w {
+                break;
+            }
+            let e = next_byte(mask_row, s, false);
             parent.push(runs.len());
             runs.push(Run {
                 v,
@@ -78,6 +78,35 @@ pub(super) fn label_runs(
         prev_first = first;
     }
     row_first.push(runs.len());
+}
+
+/// The first index from `from` on where `row`'s byte is non-zero (`set`) or zero (`!set`);
+/// `row.len()` if there is none. Eight bytes at a time: a red run spans hundreds of pixels,
+/// and a byte-by-byte search spends a compare and a branch on each.
+fn next_byte(row: &[u8], from: usize, set: bool) -> usize {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const HIGHS: u64 = 0x8080_8080_8080_8080;
+    let rest = row.get(from..).unwrap_or_default();
+    let (words, tail) = rest.as_chunks::<8>();
+    let mut at = from;
+    for &word in words {
+        let x = u64::from_le_bytes(word);
+        // Little-endian: the lowest flagged byte is the first in memory. For zeros, the lowest
+        // byte the borrow trick flags is always a zero byte (only bytes above one may be
+        // flagged falsely).
+        let flags = if set {
+            x
+        } else {
+            x.wrapping_sub(ONES) & !x & HIGHS
+        };
+        if flags != 0 {
+            return at + (flags.trailing_zeros() / 8) as usize;
+        }
+        at += 8;
+    }
+    tail.iter()
+        .position(|&m| (m != 0) == set)
+        .map_or(row.len(), |k| at + k)
 }
 
 /// Flattens the union–find (parent becomes the root of every run) and returns the root and pixel
@@ -125,5 +154,50 @@ impl Component<'_> {
         let row = &self.runs[lo..hi];
         let k = row.partition_point(|r| r.start <= u);
         k > 0 && u < row[k - 1].end && self.root[lo + k - 1] == self.best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_byte;
+
+    /// The byte-by-byte search `next_byte` must agree with.
+    fn scan(row: &[u8], from: usize, set: bool) -> usize {
+        (from..row.len())
+            .find(|&i| (row[i] != 0) == set)
+            .unwrap_or(row.len())
+    }
+
+    #[test]
+    fn word_search_finds_the_bytes_a_byte_search_finds() {
+        // Runs of zeros and of values whose borrow patterns matter to the zero search (0x01
+        // next to a zero, 0x80, 0xff), of lengths either side of a word, from every start.
+        let values = [0u8, 1, 0x7f, 0x80, 0xff, 2];
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut random = |n: u64| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 33) % n
+        };
+        for length in [0, 1, 7, 8, 9, 15, 16, 17, 63, 640] {
+            for _ in 0..40 {
+                let mut row = Vec::with_capacity(length);
+                while row.len() < length {
+                    let value = values[random(values.len() as u64) as usize];
+                    let run = 1 + random(12) as usize;
+                    row.extend(std::iter::repeat_n(value, run.min(length - row.len())));
+                }
+                for from in 0..=length {
+                    for set in [true, false] {
+                        assert_eq!(
+                            next_byte(&row, from, set),
+                            scan(&row, from, set),
+                            "row {row:?}, from {from}, set {set}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }
