@@ -3,6 +3,7 @@
 //! seam.
 
 /// A well-mixed 64-bit hash (SplitMix64's finaliser).
+#[inline(always)]
 fn mix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
@@ -10,6 +11,7 @@ fn mix(mut z: u64) -> u64 {
 }
 
 /// The lattice value at `(x, y)` for `seed`, uniform in [0, 1).
+#[inline(always)]
 fn lattice(x: i64, y: i64, seed: u64) -> f64 {
     let h = mix(seed
         ^ mix((x as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
@@ -113,6 +115,7 @@ struct OctaveGrid {
 
 impl OctaveGrid {
     /// The lattice values of cell column `cx` at the cell rows from `first_cell` on.
+    #[inline(always)]
     fn lattice_column(&self, cx: i64, column: &mut [f64]) {
         match self.period {
             Some(p) => {
@@ -187,6 +190,8 @@ impl NoiseGrid {
     }
 
     /// The noise at every `(x_m, ys[j])` into `out[j]` (as many as the shorter of the two).
+    /// Inlined, so that a caller compiled for a wide vector unit vectorises it.
+    #[inline(always)]
     pub fn fill_row(&mut self, x_m: f64, out: &mut [f64]) {
         out.fill(0.0);
         for o in &mut self.octaves {

@@ -265,9 +265,17 @@ impl Renderer {
         layout: &TargetLayout,
         settings: RenderSettings,
     ) -> Self {
-        let rays = RayTable::new(&model);
-        let deck = cached_deck(layout, settings.deck_texel_m, settings.seed);
-        let sea = cached_sea(settings.sea_texel_m, settings.seed);
+        // Three independent starts, side by side on rayon's threads (each is parallel inside,
+        // but not throughout).
+        let (rays, (deck, sea)) = rayon::join(
+            || RayTable::new(&model),
+            || {
+                rayon::join(
+                    || cached_deck(layout, settings.deck_texel_m, settings.seed),
+                    || cached_sea(settings.sea_texel_m, settings.seed),
+                )
+            },
+        );
         Self {
             model,
             mount,
@@ -1077,13 +1085,17 @@ impl RayTable {
         let at = |u: usize, v: usize| grid[v * (w + 1) + u];
         let count = w * h;
         let mut table = Self {
-            x: Vec::with_capacity(count),
-            y: Vec::with_capacity(count),
-            footprint: Vec::with_capacity(count),
+            x: vec![0.0; count],
+            y: vec![0.0; count],
+            footprint: vec![0.0; count],
         };
         let angle = |a: &Vector3<f64>, b: &Vector3<f64>| a.dot(b).clamp(-1.0, 1.0).acos();
-        for v in 0..h {
-            for u in 0..w {
+        // Each pixel from its own rays alone: rows in parallel.
+        let rows = table.x.par_chunks_mut(w.max(1));
+        let rows = rows.zip(table.y.par_chunks_mut(w.max(1)));
+        let rows = rows.zip(table.footprint.par_chunks_mut(w.max(1)));
+        rows.enumerate().for_each(|(v, ((xs, ys), footprints))| {
+            for (u, ((x, y), footprint)) in xs.iter_mut().zip(ys).zip(footprints).enumerate() {
                 let (ray, size) = match (at(u, v), at(u + 1, v), at(u, v + 1)) {
                     (Some(r), Some(a), Some(d)) if r.z > 0.0 => {
                         (r, angle(&r, &a).max(angle(&r, &d)))
@@ -1095,11 +1107,11 @@ impl RayTable {
                     _ => (Vector3::z(), 0.0),
                 };
                 let forward = ray / ray.z;
-                table.x.push(forward.x as f32);
-                table.y.push(forward.y as f32);
-                table.footprint.push((size * forward.norm_squared()) as f32);
+                *x = forward.x as f32;
+                *y = forward.y as f32;
+                *footprint = (size * forward.norm_squared()) as f32;
             }
-        }
+        });
         table
     }
 }
@@ -1165,9 +1177,15 @@ fn bake<S>(
         .enumerate()
         .for_each(|(band, rows)| {
             let mut state = start();
-            for (k, texels) in rows.chunks_mut(width).enumerate() {
-                row(&mut state, band * BAND_ROWS + k, texels);
-            }
+            // The noise's hashes and blends vectorise: on the wide unit (same values).
+            with_wide_vectors(
+                #[inline(always)]
+                || {
+                    for (k, texels) in rows.chunks_mut(width).enumerate() {
+                        row(&mut state, band * BAND_ROWS + k, texels);
+                    }
+                },
+            );
         });
     texels
 }
@@ -1195,48 +1213,54 @@ fn bake_deck(layout: &TargetLayout, texel_m: f64, seed: u64) -> MipTexture {
         )
     };
     let painted = layout.painted_half_extent_m();
-    let texels = bake(width, height, start, |state, row, texels| {
-        let (grain_noise, stain_noise, grains, stains) = state;
-        let x = half_x - (row as f64 + 0.5) * texel_m;
-        grain_noise.fill_row(x, grains);
-        stain_noise.fill_row(x, stains);
-        for (((texel, &y), &grain), &stain) in
-            texels.iter_mut().zip(&ys).zip(&*grains).zip(&*stains)
-        {
-            // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
-            let samples = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
-                .map(|(dx, dy)| Vector2::new(x + dx * texel_m, y + dy * texel_m));
-            // Away from the target (nearly all of the deck) every sample is plain deck.
-            let plain = samples
-                .iter()
-                .all(|p| p.x.abs() >= painted.x || p.y.abs() >= painted.y);
-            let mut colour = [0.0f64; 3];
-            for p in &samples {
-                let paint = if plain {
-                    Paint::Deck
-                } else {
-                    layout.paint_at(p)
-                };
-                let c = match paint {
-                    Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
-                    Paint::Black => [0.05, 0.05, 0.05],
-                    Paint::White => [0.93, 0.93, 0.91],
-                    Paint::Deck | Paint::OffDeck => {
-                        let shade = 0.25 + 1.1 * grain;
-                        [
-                            0.40 * shade + 0.05 * stain,
-                            0.43 * shade + 0.03 * stain,
-                            0.41 * shade,
-                        ]
+    let texels = bake(
+        width,
+        height,
+        start,
+        #[inline(always)]
+        |state, row, texels| {
+            let (grain_noise, stain_noise, grains, stains) = state;
+            let x = half_x - (row as f64 + 0.5) * texel_m;
+            grain_noise.fill_row(x, grains);
+            stain_noise.fill_row(x, stains);
+            for (((texel, &y), &grain), &stain) in
+                texels.iter_mut().zip(&ys).zip(&*grains).zip(&*stains)
+            {
+                // 2 × 2 samples of the paint per texel: edges not on the texel grid are antialiased.
+                let samples = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
+                    .map(|(dx, dy)| Vector2::new(x + dx * texel_m, y + dy * texel_m));
+                // Away from the target (nearly all of the deck) every sample is plain deck.
+                let plain = samples
+                    .iter()
+                    .all(|p| p.x.abs() >= painted.x || p.y.abs() >= painted.y);
+                let mut colour = [0.0f64; 3];
+                for p in &samples {
+                    let paint = if plain {
+                        Paint::Deck
+                    } else {
+                        layout.paint_at(p)
+                    };
+                    let c = match paint {
+                        Paint::Red => [0.78, 0.11, 0.09].map(|v| v * (0.92 + 0.16 * grain)),
+                        Paint::Black => [0.05, 0.05, 0.05],
+                        Paint::White => [0.93, 0.93, 0.91],
+                        Paint::Deck | Paint::OffDeck => {
+                            let shade = 0.25 + 1.1 * grain;
+                            [
+                                0.40 * shade + 0.05 * stain,
+                                0.43 * shade + 0.03 * stain,
+                                0.41 * shade,
+                            ]
+                        }
+                    };
+                    for (sum, value) in colour.iter_mut().zip(c) {
+                        *sum += 0.25 * value;
                     }
-                };
-                for (sum, value) in colour.iter_mut().zip(c) {
-                    *sum += 0.25 * value;
                 }
+                *texel = pack_rgb(colour.map(|v| v as f32));
             }
-            *texel = pack_rgb(colour.map(|v| v as f32));
-        }
-    });
+        },
+    );
     MipTexture::new(width, height, texels, Addressing::Clamp)
 }
 
@@ -1269,20 +1293,26 @@ fn bake_sea(texel_m: f64, seed: u64) -> MipTexture {
             vec![0.0; size],
         )
     };
-    let texels = bake(size, size, start, |state, row, texels| {
-        let (swell_noise, ripple_noise, swells, ripples) = state;
-        let x = row as f64 * texel_m;
-        swell_noise.fill_row(x, swells);
-        ripple_noise.fill_row(x, ripples);
-        for ((texel, &swell), &ripple) in texels.iter_mut().zip(&*swells).zip(&*ripples) {
-            let v = 0.45 * swell + 0.55 * ripple;
-            *texel = pack_rgb([
-                (0.03 + 0.10 * v) as f32,
-                (0.14 + 0.22 * v) as f32,
-                (0.24 + 0.28 * v) as f32,
-            ]);
-        }
-    });
+    let texels = bake(
+        size,
+        size,
+        start,
+        #[inline(always)]
+        |state, row, texels| {
+            let (swell_noise, ripple_noise, swells, ripples) = state;
+            let x = row as f64 * texel_m;
+            swell_noise.fill_row(x, swells);
+            ripple_noise.fill_row(x, ripples);
+            for ((texel, &swell), &ripple) in texels.iter_mut().zip(&*swells).zip(&*ripples) {
+                let v = 0.45 * swell + 0.55 * ripple;
+                *texel = pack_rgb([
+                    (0.03 + 0.10 * v) as f32,
+                    (0.14 + 0.22 * v) as f32,
+                    (0.24 + 0.28 * v) as f32,
+                ]);
+            }
+        },
+    );
     MipTexture::new(size, size, texels, Addressing::Wrap)
 }
 
@@ -1530,6 +1560,28 @@ mod tests {
         for (&a, &b) in clean.as_raw().iter().zip(brighter.as_raw()) {
             let expected = (f64::from(a) * 1.25).min(255.0);
             assert!((f64::from(b) - expected).abs() <= 1.0, "{a} → {b}");
+        }
+    }
+
+    #[test]
+    fn texture_bakes_are_the_same_at_every_vector_width() {
+        // One thread, so that the cap holds for the bake's bands too; coarse texels, so that
+        // the deck bake stays small while its noise, paint and mip chain run in full.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let layout = TargetLayout::paper_default();
+        let bakes = |cap| {
+            pool.install(|| {
+                with_vectors_up_to(cap, || (bake_deck(&layout, 0.02, 3), bake_sea(0.02, 3)))
+            })
+        };
+        let (deck, sea) = bakes(Vectors::Avx512);
+        for cap in [Vectors::Avx2, Vectors::Portable] {
+            let (capped_deck, capped_sea) = bakes(cap);
+            assert!(deck == capped_deck, "{cap:?}: the deck differs");
+            assert!(sea == capped_sea, "{cap:?}: the sea differs");
         }
     }
 
