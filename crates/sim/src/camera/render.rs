@@ -730,9 +730,9 @@ impl Renderer {
                 }
             }
             let kinds = &kind[..n];
-            // The sea's pass may decide pixels the deck's plane left open; without it the kinds
-            // are those just tested.
-            if (all_deck && kinds.len() == len) || (!all_deck && all_are(kinds, Surface::Deck)) {
+            // Known when the kinds just tested are all of them (the sea's pass was skipped);
+            // else tested again, as the sea's pass may decide pixels the deck's plane left open.
+            if (all_deck && kinds.len() == len) || all_are(kinds, Surface::Deck) {
                 // The common case, all deck (or all sea): sample in place.
                 deck_lanes.sample(&self.deck, n);
                 put(chunk * CHUNK, &deck_lanes.colour[..n]);
@@ -1161,7 +1161,8 @@ fn cached_sea(texel_m: f64, seed: u64) -> Arc<MipTexture> {
 /// The texels of a `width` × `height` image, row-major: bands of rows computed in parallel, each
 /// band's rows in order by `row(state, index, texels)` with a `state` of its own from `start`
 /// (a cache carried from row to row). Each texel depends only on its own position, so the
-/// result does not depend on the thread count.
+/// result does not depend on the thread count. The bands run compiled for the wide vector unit:
+/// callers mark `row` `#[inline(always)]`, or it stays out of line, compiled for the baseline.
 fn bake<S>(
     width: usize,
     height: usize,
